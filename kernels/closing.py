@@ -1,0 +1,70 @@
+"""Closing mechanism: winch-driven closing line through the 12 perimeter anchors, and pair locks.
+
+Segment s joins anchor slots s and s+1 (mod 12). Winch law: a tension-only link whose natural
+length shrinks at the reel speed from its length at t_close to zero, its tension capped at the
+winch's stall tension. Constant-force law: an unlocked pair is pulled together with a fixed force.
+A locked pair also gets a tension-only link whose natural length is its separation at locking.
+"""
+
+import warp as wp
+
+from .threads import link_force
+from .types import CLOSING_WINCH, N_ANCHORS, ModelData, WorldData
+
+
+@wp.func
+def segment_force(m: ModelData, wd: WorldData, w: int, s: int, xi: wp.vec3, vi: wp.vec3, xj: wp.vec3,
+                  vj: wp.vec3):
+    """Force on the anchor at xi from segment s whose other end is at xj (closing line + lock link)."""
+    f = wp.vec3(0.0)
+    locked = wd.locked[w, s]
+    if m.closing_law == CLOSING_WINCH:
+        f = link_force(xi, vi, xj, vj, wd.seg_rest[w, s], m.k_seg, m.seg_c[s])
+        t = wp.length(f)
+        if t > m.max_tension:
+            f = f * (m.max_tension / t)
+    elif locked == 0:
+        dx = xj - xi
+        d = wp.length(dx)
+        if d > 1.0e-9:
+            f = dx * (m.pull_force / d)
+    if locked != 0:
+        f = f + link_force(xi, vi, xj, vj, wd.lock_rest[w, s], m.k_lock, m.lock_c[s])
+    return f
+
+
+@wp.func
+def closing_force(m: ModelData, wd: WorldData, w: int, slot: int, xi: wp.vec3, vi: wp.vec3,
+                  x: wp.array2d(dtype=wp.vec3), v: wp.array2d(dtype=wp.vec3)):
+    """Closing force on the anchor in ring slot `slot`: its segments to the previous and next anchor."""
+    prev = (slot + N_ANCHORS - 1) % N_ANCHORS
+    nxt = (slot + 1) % N_ANCHORS
+    jp = m.anchor[prev]
+    jn = m.anchor[nxt]
+    f = segment_force(m, wd, w, prev, xi, vi, x[w, jp], v[w, jp])
+    f = f + segment_force(m, wd, w, slot, xi, vi, x[w, jn], v[w, jn])
+    return f
+
+
+@wp.func
+def start_closing(m: ModelData, wd: WorldData, w: int, x: wp.array2d(dtype=wp.vec3)):
+    """At t_close: every segment takes its current length as natural length."""
+    for s in range(N_ANCHORS):
+        a = m.anchor[s]
+        b = m.anchor[(s + 1) % N_ANCHORS]
+        d = wp.length(x[w, b] - x[w, a])
+        wd.seg_rest0[w, s] = d
+        wd.seg_rest[w, s] = d
+
+
+@wp.func
+def update_closing(m: ModelData, wd: WorldData, w: int, elapsed: float, x: wp.array2d(dtype=wp.vec3)):
+    """During closing: reel the segments in by elapsed * reel_speed; lock pairs closer than lock_dist."""
+    for s in range(N_ANCHORS):
+        wd.seg_rest[w, s] = wp.max(0.0, wd.seg_rest0[w, s] - m.reel_speed * elapsed)
+        a = m.anchor[s]
+        b = m.anchor[(s + 1) % N_ANCHORS]
+        d = wp.length(x[w, b] - x[w, a])
+        if wd.locked[w, s] == 0 and d < m.lock_dist:
+            wd.locked[w, s] = 1
+            wd.lock_rest[w, s] = d

@@ -1,0 +1,111 @@
+"""One semi-implicit Euler step of every node, and the two launch shapes that drive it.
+
+- GPU: ``world_kernel`` over (nworld,) then ``node_kernel`` over (nworld, n_nodes), double-buffered
+  (state_in -> state_out); both are capturable in a CUDA graph.
+- CPU: ``rollout_kernel`` over (nworld,), each thread stepping its whole world for n_steps inside one
+  launch (Warp's CPU backend runs a launch on one thread, so few, fat launches win).
+Both run the same ``world_update`` and ``node_update`` functions.
+"""
+
+import warp as wp
+
+from .closing import closing_force
+from .contact import contact_force
+from .threads import link_force
+from .thrust import thrust_force
+from .triggers import world_update
+from .types import PHASE_CLOSING, PHASE_DONE, PHASE_FROZEN, ModelData, State, WorldData
+
+
+@wp.func
+def node_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.vec3, vi: wp.vec3,
+               x: wp.array2d(dtype=wp.vec3), v: wp.array2d(dtype=wp.vec3)):
+    """Total force on node i of world w at the current step."""
+    f = wp.vec3(0.0)
+    for s in range(m.nbr.shape[1]):
+        j = m.nbr[i, s]
+        if j >= 0:
+            f = f + link_force(xi, vi, x[w, j], v[w, j], m.nbr_rest[i, s], m.nbr_k[i, s], m.nbr_c[i, s])
+    if i == m.tether_node:
+        f = f + link_force(xi, vi, m.tether_anchor, wp.vec3(0.0), m.tether_rest, m.tether_k, m.tether_c)
+    if phase == PHASE_CLOSING:
+        slot = m.anchor_slot[i]
+        if slot >= 0:
+            f = f + closing_force(m, wd, w, slot, xi, vi, x, v)
+    if i >= m.n_knots:
+        f = f + thrust_force(phase, wd.thrust[w, i - m.n_knots])
+    if m.contact_on != 0:
+        f = f + contact_force(xi, vi, m.radius[i], m.mass[i], m.friction[i], m.contact_c[i],
+                              wd.target_pos[w], wd.rot[w], wd.spin[w], m.cyl_radius, m.cyl_half,
+                              m.bound_radius, m.k_contact, m.friction_v, m.dt)
+    return f
+
+
+@wp.func
+def node_update(m: ModelData, wd: WorldData, w: int, i: int, s_in: State, s_out: State):
+    """Semi-implicit Euler for node i: v' = v + dt F / m, x' = x + dt v' (Kahan-compensated sum).
+    Frozen worlds are skipped; a non-finite or too-fast result flags the world (it is frozen at the
+    next world update)."""
+    phase = wd.phase[w]
+    if phase == PHASE_FROZEN:
+        return
+    xi = s_in.x[w, i]
+    vi = s_in.v[w, i]
+    ci = s_in.xc[w, i]
+    if phase == PHASE_DONE:
+        s_out.x[w, i] = xi
+        s_out.v[w, i] = vi
+        s_out.xc[w, i] = ci
+        return
+    f = node_force(m, wd, w, i, phase, xi, vi, s_in.x, s_in.v)
+    vn = vi + f * (m.inv_mass[i] * m.dt)
+    y = vn * m.dt - ci
+    xn = xi + y
+    if not (wp.isfinite(xn) and wp.isfinite(vn)) or wp.length(vn) > m.max_speed:
+        wd.bad[w] = 1
+    s_out.x[w, i] = xn
+    s_out.v[w, i] = vn
+    s_out.xc[w, i] = (xn - xi) - y
+
+
+@wp.kernel
+def world_kernel(m: ModelData, wd: WorldData, s_in: State):
+    w = wp.tid()
+    world_update(m, wd, w, s_in.x)
+
+
+@wp.kernel
+def node_kernel(m: ModelData, wd: WorldData, s_in: State, s_out: State):
+    w, i = wp.tid()
+    node_update(m, wd, w, i, s_in, s_out)
+
+
+@wp.func
+def world_step(m: ModelData, wd: WorldData, w: int, s_in: State, s_out: State):
+    world_update(m, wd, w, s_in.x)
+    for i in range(m.n_nodes):
+        node_update(m, wd, w, i, s_in, s_out)
+
+
+@wp.kernel
+def rollout_kernel(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps: int, parity: int):
+    """CPU: step world w n_steps times; step k reads A and writes B when (k + parity) is even."""
+    w = wp.tid()
+    for k in range(n_steps):
+        if wd.phase[w] == PHASE_FROZEN:
+            break
+        if (k + parity) % 2 == 0:
+            world_step(m, wd, w, s_a, s_b)
+        else:
+            world_step(m, wd, w, s_b, s_a)
+
+
+def launch_step(m, wd, s_in, s_out, nworld: int, n_nodes: int, device):
+    """One step of every world with the GPU launch shape (two launches, capturable)."""
+    wp.launch(world_kernel, dim=nworld, inputs=[m, wd, s_in], device=device)
+    wp.launch(node_kernel, dim=(nworld, n_nodes), inputs=[m, wd, s_in, s_out], device=device)
+
+
+def launch_rollout(m, wd, s_a, s_b, nworld: int, n_steps: int, parity: int, device):
+    """n_steps of every world with the CPU launch shape (one launch)."""
+    wp.launch(rollout_kernel, dim=nworld, inputs=[m, wd, s_a, s_b, n_steps, parity], device=device)

@@ -1,0 +1,446 @@
+"""The batched simulator and rollout API.
+
+>>> sim = Simulator(reference(), device="cpu")
+>>> res = sim.run(scenarios)                              # (n, 18) in the table's units
+>>> res = sim.run(targets, controller=FixedControl())     # (n, 9) target states
+
+Every world runs to its own t_end; finished worlds are frozen. On CUDA the stepping loop replays a
+captured graph of ``steps_per_launch`` steps; on the CPU independent lanes of worlds are stepped
+from one thread per core, each lane one fat launch per ``steps_per_launch`` steps. Batches larger
+than ``max_batch`` run as consecutive chunks.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import warp as wp
+from scipy.spatial.transform import Rotation
+
+from kernels import integrate as _integrate
+from kernels import types as _types
+
+from .config import SimConfig, reference
+from .controllers import CONTROL_SPACE, Controller, thrust_vectors
+from .model import NetModel
+from .params import SPACE, TARGET_NAMES, ParameterSpace
+from .qoi import CQI_SUCCESS, LOCKS_SUCCESS, cqi, hulls
+from .results import Results
+
+__all__ = ["Simulator", "Batch", "default_device", "TARGET_SPACE"]
+
+TARGET_SPACE = ParameterSpace(TARGET_NAMES)
+
+wp.config.quiet = True
+_init_lock = threading.Lock()
+
+
+def default_device() -> str:
+    """'cuda:0' when a CUDA device is present, else 'cpu'."""
+    with _init_lock:
+        wp.init()
+    return "cuda:0" if wp.get_cuda_device_count() > 0 else "cpu"
+
+
+def _vec3(a, device):
+    return wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=wp.vec3, device=device)
+
+
+class Simulator:
+    """Batched tether-net capture simulator.
+
+    Args:
+        config: the simulation config (default :func:`warpnet.config.reference`).
+        device: 'cpu', 'cuda', 'cuda:N' or None (CUDA when present).
+        progress: show a progress bar for each run by default.
+        model: a prebuilt (possibly custom, see :meth:`NetModel.from_links`) model of ``config``.
+    """
+
+    def __init__(self, config: SimConfig | None = None, device: str | None = None, *, progress: bool = False,
+                 model: NetModel | None = None):
+        self.cfg = config or reference()
+        self.model = model if model is not None else NetModel(self.cfg)
+        with _init_lock:
+            wp.init()
+        self.device = str(wp.get_device(device or default_device()))
+        self.progress = progress
+        self._model_data: dict = {}
+
+    # ------------------------------------------------------------------ public API
+    def run(
+        self,
+        inputs,
+        controller: Controller | None = None,
+        observations=None,
+        *,
+        record_mu: bool = False,
+        record_rate: float = 10.0,
+        snapshot_times=(),
+        keep_final: bool = False,
+        progress: bool | None = None,
+    ) -> Results:
+        """Simulate n scenarios to their t_end and score them.
+
+        Args:
+            inputs: ``(n, 18)`` scenarios in the table's units (see :mod:`warpnet.params`), or their record
+                form (mapping / structured array). With a ``controller``: ``(n, 9)`` target states (or
+                ``(n, 18)``, whose control columns are then replaced).
+            controller: maps ``observations (n, 9) -> controls (n, 9)``; None uses the inputs' controls.
+            observations: what the controller sees (default: the true target states), e.g. noisy ones.
+            record_mu: record MU positions at ``record_rate`` Hz.
+            snapshot_times: times (s) at which to record all node positions.
+            keep_final: return the node positions at t_end.
+            progress: show a progress bar (default: the simulator's setting).
+        """
+        scen = self.scenarios(inputs, controller, observations)
+        cfg = self.cfg
+        dt = cfg.integrator.dt
+        rec_every, snap_steps = self._recording(record_mu, record_rate, snapshot_times)
+        show = self.progress if progress is None else progress
+        t0 = time.perf_counter()
+        parts = []
+        mb = cfg.integrator.max_batch
+        for lo in range(0, len(scen), mb):
+            parts.append(self._run_chunk(scen[lo:lo + mb], rec_every, snap_steps, keep_final, show))
+        res = Results.concatenate(parts)
+        wall = time.perf_counter() - t0
+        res.meta.update({"device": self.device, "preset": cfg.name, "dt": dt, "wall_s": wall,
+                         "scenarios_per_s": len(scen) / wall if wall > 0 else float("inf")})
+        if rec_every:
+            res.mu_times = np.arange(res.mu_positions.shape[1]) * rec_every * dt
+        if snap_steps.size:
+            res.snapshot_times = snap_steps * dt
+        return res
+
+    def scenarios(self, inputs, controller: Controller | None = None, observations=None) -> np.ndarray:
+        """The validated ``(n, 18)`` scenario matrix a run would simulate (controls filled in)."""
+        if isinstance(inputs, np.ndarray) and inputs.dtype.names is not None or isinstance(inputs, dict):
+            space = SPACE if controller is None else TARGET_SPACE
+            inputs = space.from_records(inputs)
+        x = np.asarray(inputs, dtype=float)
+        if x.ndim == 1:
+            x = x[None, :]
+        if x.ndim != 2 or len(x) == 0:
+            raise ValueError(f"inputs must be a non-empty (n, 18) or (n, 9) matrix; got shape {x.shape}")
+        if controller is None:
+            if observations is not None:
+                raise ValueError("observations are only used with a controller")
+            return SPACE.validate(x, what="scenarios")
+        if x.shape[1] not in (9, 18):
+            raise ValueError(f"with a controller, inputs must be (n, 9) target states or (n, 18) scenarios; "
+                             f"got shape {x.shape}")
+        targets = TARGET_SPACE.validate(x[:, :9], what="target states")
+        obs = targets if observations is None else np.asarray(observations, dtype=float)
+        if obs.shape != targets.shape:
+            raise ValueError(f"observations must have shape {targets.shape}; got {obs.shape}")
+        if not np.all(np.isfinite(obs)):
+            raise ValueError("observations contain non-finite values")
+        controls = np.asarray(controller(obs), dtype=float)
+        if controls.shape != (len(targets), 9):
+            raise ValueError(f"controller returned shape {controls.shape}; expected ({len(targets)}, 9)")
+        controls = CONTROL_SPACE.validate(controls, what=f"controls returned by {controller!r}")
+        return np.concatenate([targets, controls], axis=1)
+
+    def warmup(self) -> float:
+        """Compile (or load from Warp's cache) the kernels for this device; returns seconds."""
+        t0 = time.perf_counter()
+        wp.load_module(_integrate, device=self.device)
+        return time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ internals
+    def _device_model(self, rec_every: int, snap_steps: np.ndarray):
+        key = (rec_every, tuple(snap_steps.tolist()))
+        if key in self._model_data:
+            return self._model_data[key]
+        cfg, nm, dev = self.cfg, self.model, self.device
+        m = _types.ModelData()
+        m.nbr = wp.array(nm.nbr, dtype=wp.int32, device=dev)
+        m.nbr_rest = wp.array(nm.nbr_rest, dtype=float, device=dev)
+        m.nbr_k = wp.array(nm.nbr_k, dtype=float, device=dev)
+        m.nbr_c = wp.array(nm.nbr_c, dtype=float, device=dev)
+        m.inv_mass = wp.array(1.0 / nm.mass, dtype=float, device=dev)
+        m.mass = wp.array(nm.mass, dtype=float, device=dev)
+        m.radius = wp.array(nm.radius, dtype=float, device=dev)
+        m.friction = wp.array(nm.friction, dtype=float, device=dev)
+        m.contact_c = wp.array(nm.contact_c, dtype=float, device=dev)
+        m.anchor_slot = wp.array(nm.anchor_slot, dtype=wp.int32, device=dev)
+        m.anchor = wp.array(nm.anchors, dtype=wp.int32, device=dev)
+        m.seg_c = wp.array(nm.seg_c, dtype=float, device=dev)
+        m.lock_c = wp.array(nm.lock_c, dtype=float, device=dev)
+        m.n_knots = nm.n_knots
+        m.n_nodes = nm.n_nodes
+        m.tether_node = nm.centre_knot if cfg.tether.enabled else -1
+        m.tether_anchor = wp.vec3(*nm.tether_anchor.astype(np.float32))
+        m.tether_rest = cfg.tether.rest_length
+        m.tether_k = nm.tether_k
+        m.tether_c = nm.tether_c
+        ct, tg = cfg.contact, cfg.target
+        m.contact_on = int(ct.enabled)
+        m.k_contact = ct.stiffness
+        m.friction_v = ct.friction_velocity
+        m.cyl_radius = tg.radius
+        m.cyl_half = 0.5 * tg.length
+        m.bound_radius = math.hypot(tg.radius, 0.5 * tg.length) + float(nm.radius.max()) + 0.01
+        cl = cfg.closing
+        m.closing_law = 0 if cl.law == "winch" else 1
+        m.k_seg = cl.stiffness
+        m.max_tension = cl.max_tension
+        m.reel_speed = cl.reel_speed
+        m.pull_force = cl.pull_force
+        m.lock_dist = cl.lock_distance
+        m.k_lock = cl.lock_stiffness
+        ms, dt = cfg.mission, cfg.integrator.dt
+        m.dt = dt
+        m.dt64 = wp.float64(dt)
+        m.on_step = nm.steps(ms.t_on)
+        m.timeout_steps = nm.steps(ms.close_timeout)
+        m.capture_steps = nm.steps(ms.capture_duration)
+        m.open_offset = ms.open_offset
+        m.close_offset = ms.close_offset
+        m.close_all = int(ms.close_trigger == "all")
+        m.inertia = wp.vec3d(*tg.inertia)
+        m.max_speed = cfg.integrator.max_speed
+        m.rec_every = rec_every
+        m.snap_step = wp.array(snap_steps if snap_steps.size else np.array([-1], np.int32), dtype=wp.int32,
+                               device=dev)
+        self._model_data[key] = m
+        return m
+
+    def _max_steps(self) -> int:
+        return self.model.steps(self.cfg.mission.t_max) + 4
+
+    def _world_data(self, scen: np.ndarray, rec_every: int, n_snap: int):
+        """Device per-world data for a lane of scenarios (physical units)."""
+        dev, nm = self.device, self.model
+        n = len(scen)
+        si = SPACE.to_si(scen)
+        wd = _types.WorldData()
+        wd.target_pos = _vec3(si[:, 0:3], dev)
+        wd.thrust = wp.array(thrust_vectors(si[:, 9:18]).astype(np.float32), dtype=wp.vec3, device=dev)
+        wd.step = wp.zeros(n, dtype=wp.int32, device=dev)
+        wd.phase = wp.zeros(n, dtype=wp.int32, device=dev)
+        wd.status = wp.zeros(n, dtype=wp.int32, device=dev)
+        wd.open_step = wp.full(n, -1, dtype=wp.int32, device=dev)
+        wd.close_step = wp.full(n, -1, dtype=wp.int32, device=dev)
+        wd.end_step = wp.full(n, -1, dtype=wp.int32, device=dev)
+        wd.bad = wp.zeros(n, dtype=wp.int32, device=dev)
+        # 3-2-1 Euler angles: R = Rz(O_Dz0) Ry(O_Dy0) Rx(O_Dx0), body to inertial; scalar-last quaternion
+        quat = Rotation.from_euler("ZYX", si[:, [5, 4, 3]]).as_quat()
+        wd.quat = wp.array(quat, dtype=wp.quatd, device=dev)
+        wd.omega = wp.array(si[:, 6:9], dtype=wp.vec3d, device=dev)
+        nan33 = np.full((n, 3, 3), np.nan, np.float32)
+        wd.rot = wp.array(nan33, dtype=wp.mat33, device=dev)
+        wd.spin = _vec3(np.full((n, 3), np.nan), dev)
+        wd.seg_rest0 = wp.full((n, 12), np.nan, dtype=float, device=dev)
+        wd.seg_rest = wp.full((n, 12), np.nan, dtype=float, device=dev)
+        wd.locked = wp.zeros((n, 12), dtype=wp.int32, device=dev)
+        wd.lock_rest = wp.full((n, 12), np.nan, dtype=float, device=dev)
+        nframes = self._max_steps() // rec_every + 1 if rec_every else 1
+        wd.mu_rec = wp.full((n, nframes if rec_every else 1, 4), wp.vec3(np.nan), dtype=wp.vec3, device=dev)
+        wd.snap = wp.full((n, max(n_snap, 1), nm.n_nodes if n_snap else 1), wp.vec3(np.nan), dtype=wp.vec3,
+                          device=dev)
+        return wd
+
+    def _states(self, n: int):
+        dev, nm = self.device, self.model
+        a = _types.State()
+        a.x = _vec3(np.broadcast_to(nm.x0, (n, nm.n_nodes, 3)), dev)
+        a.v = _vec3(np.broadcast_to(nm.v0, (n, nm.n_nodes, 3)), dev)
+        a.xc = wp.zeros((n, nm.n_nodes), dtype=wp.vec3, device=dev)
+        # the second buffer is poisoned: anything the kernels fail to write stays NaN
+        b = _types.State()
+        b.x = wp.full((n, nm.n_nodes), wp.vec3(np.nan), dtype=wp.vec3, device=dev)
+        b.v = wp.full((n, nm.n_nodes), wp.vec3(np.nan), dtype=wp.vec3, device=dev)
+        b.xc = wp.full((n, nm.n_nodes), wp.vec3(np.nan), dtype=wp.vec3, device=dev)
+        return a, b
+
+    def batch(self, scenarios, *, record_mu: bool = False, record_rate: float = 10.0,
+              snapshot_times=()) -> Batch:
+        """A steppable set of worlds on this simulator's device (validated ``(n, 18)`` scenarios)."""
+        scen = SPACE.validate(scenarios, what="scenarios")
+        rec_every, snap_steps = self._recording(record_mu, record_rate, snapshot_times)
+        return Batch(self, scen, rec_every, snap_steps)
+
+    def _recording(self, record_mu, record_rate, snapshot_times):
+        cfg = self.cfg
+        dt = cfg.integrator.dt
+        rec_every = 0
+        if record_mu:
+            if not (np.isfinite(record_rate) and 0 < record_rate <= 1.0 / dt):
+                raise ValueError(f"record_rate = {record_rate} Hz is invalid: allowed (0, {1.0 / dt:g}] Hz")
+            rec_every = max(1, int(round(1.0 / (record_rate * dt))))
+        snap_t = np.atleast_1d(np.asarray(snapshot_times, dtype=float))
+        if snap_t.size and (not np.all(np.isfinite(snap_t)) or snap_t.min() < 0
+                            or snap_t.max() > cfg.mission.t_max):
+            raise ValueError(f"snapshot_times = {snap_t.tolist()} are invalid: allowed [0, "
+                             f"{cfg.mission.t_max:g}] s")
+        snap_steps = np.array([self.model.steps(t) for t in snap_t], dtype=np.int32)
+        return rec_every, snap_steps
+
+    def _run_chunk(self, scen, rec_every, snap_steps, keep_final, show) -> Results:
+        n = len(scen)
+        if self.device == "cpu":
+            nthreads = self.cfg.integrator.cpu_threads or os.cpu_count() or 1
+            nlanes = max(1, min(nthreads, n))
+        else:
+            nlanes = 1
+        bounds = np.linspace(0, n, nlanes + 1).astype(int)
+        max_steps = self._max_steps()
+        K = self.cfg.integrator.steps_per_launch
+        bar = None
+        if show:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=nlanes * max_steps, desc=f"{n} worlds on {self.device}", unit="step",
+                       unit_scale=True, leave=False)
+        bar_lock = threading.Lock()
+
+        def lane(k):
+            b = Batch(self, scen[bounds[k]:bounds[k + 1]], rec_every, snap_steps)
+            while b.steps < max_steps:
+                b.advance(K)
+                if bar is not None:
+                    with bar_lock:
+                        bar.update(K)
+                if b.done():
+                    break
+            if bar is not None:
+                with bar_lock:
+                    bar.update(max(0, max_steps - b.steps))
+            return b.results(keep_final)
+
+        if nlanes == 1:
+            parts = [lane(0)]
+        else:
+            with ThreadPoolExecutor(max_workers=nlanes) as ex:
+                parts = list(ex.map(lane, range(nlanes)))
+        if bar is not None:
+            bar.close()
+        return Results.concatenate(parts)
+
+
+class Batch:
+    """A set of worlds on one device that can be stepped, inspected and scored.
+
+    ``advance(n)`` steps every world n times (finished worlds stay frozen); ``state()`` returns the
+    latest node positions and velocities; ``results()`` scores the worlds as they stand.
+    """
+
+    def __init__(self, sim: Simulator, scen: np.ndarray, rec_every: int = 0,
+                 snap_steps: np.ndarray | None = None):
+        snap_steps = np.zeros(0, np.int32) if snap_steps is None else snap_steps
+        self.sim = sim
+        self.scen = scen
+        self.n = len(scen)
+        self.rec_every = rec_every
+        self.n_snap = len(snap_steps)
+        self.m = sim._device_model(rec_every, snap_steps)
+        self.wd = sim._world_data(scen, rec_every, len(snap_steps))
+        self.a, self.b = sim._states(self.n)
+        self.steps = 0
+        self._graphs: dict = {}
+
+    @property
+    def device(self) -> str:
+        return self.sim.device
+
+    def advance(self, n_steps: int) -> None:
+        """Step every world n_steps times (CPU: one launch; CUDA: captured graphs plus single steps)."""
+        n_steps = int(n_steps)
+        if n_steps <= 0:
+            return
+        nn = self.sim.model.n_nodes
+        if self.device == "cpu":
+            _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.n, n_steps, 0, self.device)
+            if n_steps % 2:
+                self.a, self.b = self.b, self.a
+        else:
+            K = self.sim.cfg.integrator.steps_per_launch
+            for _ in range(n_steps // K):
+                wp.capture_launch(self._graph(K))
+            for _ in range(n_steps % K):
+                _integrate.launch_step(self.m, self.wd, self.a, self.b, self.n, nn, self.device)
+                self.a, self.b = self.b, self.a
+        self.steps += n_steps
+
+    def _graph(self, K: int):
+        key = (id(self.a.x), K)
+        if key not in self._graphs:
+            nn = self.sim.model.n_nodes
+            wp.load_module(_integrate, device=self.device)
+            with wp.ScopedCapture(device=self.device) as cap:
+                for _ in range(K // 2):
+                    _integrate.launch_step(self.m, self.wd, self.a, self.b, self.n, nn, self.device)
+                    _integrate.launch_step(self.m, self.wd, self.b, self.a, self.n, nn, self.device)
+            self._graphs[key] = cap.graph
+        return self._graphs[key]
+
+    def done(self) -> bool:
+        """Every world is frozen."""
+        return bool(np.all(self.wd.phase.numpy() == _types.PHASE_FROZEN))
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Latest node positions and velocities, (n, n_nodes, 3) float32 (copies: on the CPU Warp's
+        ``numpy()`` is a view that the next step would overwrite)."""
+        return self.a.x.numpy().copy(), self.a.v.numpy().copy()
+
+    def set_state(self, x: np.ndarray, v: np.ndarray) -> None:
+        """Overwrite the latest node positions and velocities (n, n_nodes, 3). A position that changes
+        loses its summation compensation; unchanged nodes keep theirs (so that a round trip through
+        ``state()`` leaves the trajectory bit-identical)."""
+        shape = (self.n, self.sim.model.n_nodes, 3)
+        x, v = np.asarray(x, np.float32), np.asarray(v, np.float32)
+        if x.shape != shape or v.shape != shape:
+            raise ValueError(f"state must have shape {shape}; got {x.shape} and {v.shape}")
+        same = np.all(x == self.a.x.numpy(), axis=-1, keepdims=True)
+        self.a.xc.assign(np.where(same, self.a.xc.numpy(), 0.0).astype(np.float32))
+        self.a.x.assign(x)
+        self.a.v.assign(v)
+
+    def world(self) -> dict[str, np.ndarray]:
+        """Per-world phase machine and target attitude as NumPy arrays."""
+        wd = self.wd
+        return {k: getattr(wd, k).numpy().copy() for k in (
+            "step", "phase", "status", "open_step", "close_step", "end_step", "bad", "quat", "omega",
+            "seg_rest0", "seg_rest", "locked", "lock_rest")}
+
+    def results(self, keep_final: bool = False) -> Results:
+        """Score the worlds as they stand (call once every world is frozen)."""
+        sim, wd = self.sim, self.wd
+        cfg, nm = sim.cfg, sim.model
+        dt = cfg.integrator.dt
+        scen = self.scen
+        phase = wd.phase.numpy()
+        status = wd.status.numpy().astype(np.int64)
+        # a world that has not reached its t_end (step budget exhausted) is reported as diverged
+        status[phase != _types.PHASE_FROZEN] |= 4
+        ok = (status & 4) == 0
+
+        def steps_to_t(a):
+            a = a.numpy().astype(float)
+            return np.where(a >= 0, a * dt, np.nan)
+
+        t_open, t_close, t_end = steps_to_t(wd.open_step), steps_to_t(wd.close_step), steps_to_t(wd.end_step)
+        x = self.a.x.numpy().astype(np.float64)
+        knots = x[:, : nm.n_knots]
+        vol, area = hulls(np.where(ok[:, None, None], knots, np.nan))
+        w = nm.knot_mass / nm.knot_mass.sum()
+        com = np.einsum("k,nkd->nd", w, knots)
+        P = SPACE.to_si(scen)[:, 0:3]
+        q = np.linalg.norm(com - P, axis=1)
+        q[~ok] = np.nan
+        j = cqi(vol, area, q, cfg.target)
+        locked = wd.locked.numpy().sum(axis=1)
+        fuel = 4.0 * cfg.mu.fuel_rate * (t_close - cfg.mission.t_on) * scen[:, 17]
+        success = ok & (j < CQI_SUCCESS) & (locked > LOCKS_SUCCESS)
+        return Results(
+            inputs=scen.copy(), cqi=j, V_n=vol, S_n=area, q_n=q, fuel=fuel, t_open=t_open, t_close=t_close,
+            t_end=t_end, locked_pairs=locked, success=success, status=status,
+            mu_positions=wd.mu_rec.numpy().astype(np.float64) if self.rec_every else None,
+            snapshots=wd.snap.numpy().astype(np.float64) if self.n_snap else None,
+            final_positions=x if keep_final else None,
+        )
