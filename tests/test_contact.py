@@ -48,7 +48,8 @@ def test_sdf_gradient_matches_finite_differences():
         rng.uniform([-5, -5, -9], [5, 5, 9], (400, 3)),
         # points hugging the caps and the edges, where the formula switches branch
         np.column_stack([rng.uniform(1.8, 2.5, 100) * np.cos(t := rng.uniform(0, 6.3, 100)),
-                         rng.uniform(1.8, 2.5, 100) * np.sin(t), rng.choice([-1, 1], 100) * rng.uniform(5.3, 6, 100)]),
+                         rng.uniform(1.8, 2.5, 100) * np.sin(t),
+                         rng.choice([-1, 1], 100) * rng.uniform(5.3, 6, 100)]),
     ])
     d, g = sdf(pts)
     h = 1e-3

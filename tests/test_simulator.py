@@ -103,7 +103,8 @@ def test_recording_mu_positions_and_snapshots():
     assert res.mu_positions.shape[1:] == (len(res.mu_times), 4, 3)
     np.testing.assert_allclose(np.diff(res.mu_times), 0.1)
     # frame 0 is the packed state; frames up to t_end are written, later ones stay NaN
-    np.testing.assert_allclose(res.mu_positions[:, 0], np.broadcast_to(sim.model.x0[-4:], (2, 4, 3)), atol=1e-6)
+    x0_mu = np.broadcast_to(sim.model.x0[-4:], (2, 4, 3))
+    np.testing.assert_allclose(res.mu_positions[:, 0], x0_mu, atol=1e-6)
     for w in range(2):
         live = res.mu_times <= res.t_end[w] - 1e-9
         assert np.all(np.isfinite(res.mu_positions[w, live]))
@@ -144,7 +145,8 @@ def test_bad_scenarios_rejected(bad, match):
 def test_out_of_range_names_field_value_and_range():
     scen = random_scenarios(2)
     scen[1, 13] = 70.0
-    with pytest.raises(ValueError, match=r"theta_1 \(column 13\) of row 1 is 70 deg: allowed range \[35, 55\]"):
+    msg = r"theta_1 \(column 13\) of row 1 is 70 deg: allowed range \[35, 55\]"
+    with pytest.raises(ValueError, match=msg):
         small().run(scen)
 
 
