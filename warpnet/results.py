@@ -17,7 +17,10 @@ STATUS_BITS = {"never_opened": 1, "close_timeout": 2, "diverged": 4}
 """Status bit flags (0 = ok: opened, closed by the plane trigger, finite)."""
 
 SCALARS = ("cqi", "V_n", "S_n", "q_n", "fuel", "t_open", "t_close", "t_end", "locked_pairs", "success",
-           "status")
+           "status", "steps")
+
+
+INTS = ("locked_pairs", "success", "status", "steps")
 
 
 def status_names(status: int) -> str:
@@ -47,6 +50,8 @@ class Results:
     locked_pairs: np.ndarray
     success: np.ndarray
     status: np.ndarray
+    steps: np.ndarray
+    """(n,) integration steps each world ran (its cost: steps x nodes)."""
     mu_times: np.ndarray | None = None
     """(T,) recording times, s."""
     mu_positions: np.ndarray | None = None
@@ -113,7 +118,7 @@ class Results:
                 row = [r]
                 for k, v in cols.items():
                     x = v[r]
-                    row.append(int(x) if k in ("locked_pairs", "success", "status") else f"{float(x):.9g}")
+                    row.append(int(x) if k in INTS else f"{float(x):.9g}")
                 row.append(text[r])
                 wr.writerow(row)
         return path
@@ -135,5 +140,4 @@ class Results:
             return None if vals[0] is None else np.concatenate(vals, axis=0)
 
         kw = {k: cat(k) for k in ("inputs", *SCALARS, "mu_positions", "snapshots", "final_positions")}
-        return Results(**kw, mu_times=parts[0].mu_times, snapshot_times=parts[0].snapshot_times,
-                       meta=dict(parts[0].meta))
+        return Results(**kw, mu_times=parts[0].mu_times, snapshot_times=parts[0].snapshot_times)

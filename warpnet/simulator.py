@@ -36,7 +36,7 @@ __all__ = ["Simulator", "Batch", "default_device", "TARGET_SPACE"]
 
 TARGET_SPACE = ParameterSpace(TARGET_NAMES)
 
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING  # no init banner or per-module load lines
 _init_lock = threading.Lock()
 
 
@@ -108,6 +108,8 @@ class Simulator:
         for lo in range(0, len(scen), mb):
             parts.append(self._run_chunk(scen[lo:lo + mb], rec_every, snap_steps, keep_final, show))
         res = Results.concatenate(parts)
+        res.meta["step_s"] = sum(p.meta["step_s"] for p in parts)
+        res.meta["score_s"] = sum(p.meta["score_s"] for p in parts)
         wall = time.perf_counter() - t0
         res.meta.update({"device": self.device, "preset": cfg.name, "dt": dt, "wall_s": wall,
                          "scenarios_per_s": len(scen) / wall if wall > 0 else float("inf")})
@@ -299,8 +301,11 @@ class Simulator:
                        unit_scale=True, leave=False)
         bar_lock = threading.Lock()
 
+        timing = {"step_s": 0.0, "score_s": 0.0, "steps": 0}
+
         def lane(k):
             b = Batch(self, scen[bounds[k]:bounds[k + 1]], rec_every, snap_steps)
+            t0 = time.perf_counter()
             while b.steps < max_steps:
                 b.advance(K)
                 if bar is not None:
@@ -308,10 +313,16 @@ class Simulator:
                         bar.update(K)
                 if b.done():
                     break
+            t1 = time.perf_counter()
             if bar is not None:
                 with bar_lock:
                     bar.update(max(0, max_steps - b.steps))
-            return b.results(keep_final)
+            r = b.results(keep_final)
+            with bar_lock:
+                timing["step_s"] = max(timing["step_s"], t1 - t0)
+                timing["score_s"] = max(timing["score_s"], time.perf_counter() - t1)
+                timing["steps"] = max(timing["steps"], b.steps)
+            return r
 
         if nlanes == 1:
             parts = [lane(0)]
@@ -320,7 +331,9 @@ class Simulator:
                 parts = list(ex.map(lane, range(nlanes)))
         if bar is not None:
             bar.close()
-        return Results.concatenate(parts)
+        res = Results.concatenate(parts)
+        res.meta.update(timing)
+        return res
 
 
 class Batch:
@@ -440,6 +453,7 @@ class Batch:
         return Results(
             inputs=scen.copy(), cqi=j, V_n=vol, S_n=area, q_n=q, fuel=fuel, t_open=t_open, t_close=t_close,
             t_end=t_end, locked_pairs=locked, success=success, status=status,
+            steps=wd.step.numpy().astype(np.int64),
             mu_positions=wd.mu_rec.numpy().astype(np.float64) if self.rec_every else None,
             snapshots=wd.snap.numpy().astype(np.float64) if self.n_snap else None,
             final_positions=x if keep_final else None,

@@ -1,0 +1,155 @@
+"""The registered benchmarks. Each reports through ``rec.add(metric, value, unit, **config)``."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from .registry import benchmark
+
+SEED = 2025
+
+
+def _targets(n: int, seed: int = SEED) -> np.ndarray:
+    import warpnet
+
+    return warpnet.SPACE.from_unit(np.random.default_rng(seed).random((n, 18)))[:, :9]
+
+
+def _sim(device: str, preset: str = "reference", **integrator):
+    import warpnet
+
+    cfg = warpnet.preset(preset)
+    if integrator:
+        cfg = cfg.replace(integrator=integrator)
+    return warpnet.Simulator(cfg, device=device)
+
+
+@benchmark("compile")
+def compile_time(rec, device, repeats, quick):
+    """Kernel compile time (cold when Warp's kernel cache holds no warpnet module yet) and cached load."""
+    import warp as wp
+
+    wp.init()
+    cache = wp.config.kernel_cache_dir
+    code = ("import time, warp as wp; wp.config.log_level = wp.LOG_WARNING; import warpnet;"
+            f"s = warpnet.Simulator(device={device!r}); t = time.perf_counter(); s.warmup();"
+            "print(time.perf_counter() - t)")
+    cold = not any("integrate" in e for e in os.listdir(cache)) if cache and os.path.isdir(cache) else True
+    for label in ("cold" if cold else "first", "cached"):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+        rec.add(f"{label}_s", float(out.stdout.strip().splitlines()[-1]), "s", device=device)
+
+
+def _rollout(rec, sim, n, repeats, label="rollout"):
+    import warpnet
+
+    t = _targets(n)
+    walls, steps, scores = [], [], []
+    for _ in range(repeats):
+        res = sim.run(t, controller=warpnet.FixedControl())
+        walls.append(res.meta["wall_s"])
+        steps.append(res.meta["step_s"])
+        scores.append(res.meta["score_s"])
+    knot_steps = float(res.steps.sum()) * sim.model.n_knots
+    cfg = {"n": n, "device": sim.device, "preset": sim.cfg.name, "dt": sim.cfg.integrator.dt,
+           "repeats": repeats, "walls": walls}
+    rec.add(f"{label}_wall_s[n={n}]", float(np.median(walls)), "s", **cfg)
+    rec.add(f"{label}_scenarios_per_s[n={n}]", n / float(np.median(walls)), "1/s", **cfg)
+    rec.add(f"{label}_knot_steps_per_s[n={n}]", knot_steps / float(np.median(steps)), "1/s",
+            note="stepping only (scoring excluded)", **cfg)
+    rec.add(f"{label}_score_s[n={n}]", float(np.median(scores)), "s", note="hulls and QoIs on the host",
+            **cfg)
+    rec.add(f"{label}_success_rate[n={n}]", float(res.success.mean()), "", **cfg)
+    return res
+
+
+@benchmark("rollout_reference")
+def rollout_reference(rec, device, repeats, quick):
+    """Full-physics Fixed-Control rollouts of the reference 23x23 net: scenarios/s and knot-steps/s."""
+    sim = _sim(device)
+    sim.warmup()
+    if device == "cpu":
+        sizes = [1, 2] if quick else [1, 16, 64]
+    else:
+        sizes = [256] if quick else [256, 2500, 10000]
+    for n in sizes:
+        _rollout(rec, sim, n, 1 if n >= 64 or quick else repeats)
+
+
+@benchmark("steps_reference")
+def steps_reference(rec, device, repeats, quick):
+    """Stepping throughput of the reference net over 2,000 free-flight steps (no contact), with spread."""
+    sim = _sim(device)
+    sim.warmup()
+    if device == "cpu":
+        sizes = [2] if quick else [1, 16, 64]
+    else:
+        sizes = [256] if quick else [256, 2500, 10000, 20000]
+    for n in sizes:
+        b = sim.batch(np.hstack([_targets(n), np.tile(_controls_mean(), (n, 1))]))
+        b.advance(2000)  # warm-up (graph capture, first launches)
+        rates = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            b.advance(2000)
+            b.done()  # host read: synchronises
+            rates.append(n * 2000 * sim.model.n_knots / (time.perf_counter() - t0))
+        rec.add(f"knot_steps_per_s[n={n}]", float(np.median(rates)), "1/s", n=n, device=sim.device,
+                spread=[float(min(rates)), float(max(rates))], repeats=repeats)
+
+
+def _controls_mean():
+    import warpnet
+
+    return warpnet.SPACE.mean[9:]
+
+
+@benchmark("agreement", devices=("cuda",))
+def agreement(rec, device, repeats, quick):
+    """The same scenarios on cuda and cpu: MU trajectories, trigger times, CQI and success."""
+    import warpnet
+
+    for preset, n in (("small", 32), ("reference", 16 if not quick else 2)):
+        t = _targets(n, seed=7)
+        out = {}
+        for dev in (device, "cpu"):
+            sim = _sim(dev, preset)
+            out[dev] = sim.run(t, controller=warpnet.FixedControl(), record_mu=True)
+        g, c = out[device], out["cpu"]
+        dx = np.linalg.norm(g.mu_positions - c.mu_positions, axis=-1).max(axis=(0, 2))
+        times = g.mu_times
+        cfg = {"preset": preset, "n": n}
+        for tt in (5.0, 10.0, 15.0, 20.0):
+            k = np.searchsorted(times, tt)
+            rec.add(f"{preset}_mu_max_dev_until_{tt:g}s", float(np.nanmax(dx[: k + 1])), "m", **cfg)
+        rec.add(f"{preset}_t_open_max_diff", float(np.nanmax(np.abs(g.t_open - c.t_open))), "s", **cfg)
+        rec.add(f"{preset}_t_close_max_diff", float(np.nanmax(np.abs(g.t_close - c.t_close))), "s", **cfg)
+        rec.add(f"{preset}_cqi_median_abs_diff", float(np.nanmedian(np.abs(g.cqi - c.cqi))), "", **cfg)
+        rec.add(f"{preset}_success_agree", float(np.mean(g.success == c.success)), "", **cfg)
+        rec.add(f"{preset}_success_rate_gpu_cpu", [float(g.success.mean()), float(c.success.mean())], "",
+                **cfg)
+        rec.add(f"{preset}_diverged_gpu_cpu", [int((~g.ok).sum()), int((~c.ok).sum())], "", **cfg)
+
+
+@benchmark("convergence")
+def convergence(rec, device, repeats, quick):
+    """Time-step convergence of the reference net: the same Fixed-Control scenarios at halved steps."""
+    import warpnet
+    from warpnet.convergence import convergence_study
+
+    n = 8 if device == "cpu" or quick else 512
+    out = os.environ.get("OUT", "runs")
+    rep = convergence_study(warpnet.reference(), dts=[2e-4, 1e-4, 5e-5, 2.5e-5], n=n, device=device,
+                            out=os.path.join(out, "convergence"), progress=False)
+    for s in rep["steps"]:
+        cfg = {"n": n, "dt": s["dt"], "vs": s["vs"]}
+        for k in ("n_diverged", "t_close_max_abs_diff", "cqi_median_abs_diff", "cqi_mean_diff",
+                  "success_rate_diff"):
+            rec.add(f"{k}[dt={s['dt']:g}]", s[k], "", **cfg)
+    rec.add("report", rep, "")
