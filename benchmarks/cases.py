@@ -153,3 +153,24 @@ def convergence(rec, device, repeats, quick):
                   "success_rate_diff"):
             rec.add(f"{k}[dt={s['dt']:g}]", s[k], "", **cfg)
     rec.add("report", rep, "")
+
+
+@benchmark("saltelli_fixed")
+def saltelli_fixed(rec, device, repeats, quick):
+    """The paper's Fixed-Control Sobol study (M = 500: 2,500 runs) end to end: design, rollouts, indices."""
+    import uq
+    import warpnet
+
+    M = 2 if quick else (500 if device != "cpu" else 20)
+    sim = warpnet.Simulator(warpnet.reference(), device=device)
+    sim.warmup()
+    out = os.path.join(os.environ.get("OUT", "runs"), f"saltelli_fixed_M{M}")
+    t0 = time.perf_counter()
+    st = uq.fixed_control_sobol(sim, M=M, seed=0, out=out, n_boot=1000)
+    wall = time.perf_counter() - t0
+    rec.add(f"wall_s[M={M}]", wall, "s", runs=M * 5, device=sim.device, timings=st.timings)
+    for name, oi in st.result.outputs.items():
+        rec.add(f"{name}_S_saltelli2010", [float(v) for v in oi.first["saltelli2010"]], "",
+                ci=[[float(a) for a in c] for c in oi.first_ci["saltelli2010"]])
+        rec.add(f"{name}_ST_jansen", [float(v) for v in oi.total["jansen"]], "",
+                ci=[[float(a) for a in c] for c in oi.total_ci["jansen"]])

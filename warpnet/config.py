@@ -228,19 +228,18 @@ class ClosingConfig:
 
     law: str = "winch"
     """'winch': each of the 12 segments is a tension-only spring whose rest length shrinks at
-    reel_speed from its length at t_close down to zero, its tension capped at `max_tension` (the
-    winch stalls) [default; the source's reel law was not published]. 'constant_force': Botta's
-    constant pull of `pull_force` on each unlocked pair [src]."""
+    reel_speed from its length at t_close down to zero [default; the source's reel law was not
+    published], optionally tension-capped (`max_tension`). 'constant_force': Botta's constant pull
+    of `pull_force` on each unlocked pair [src]."""
     stiffness: float = 1.0e4
     """Closing-segment stiffness, N/m. [default]"""
     damping_ratio: float = 0.106
     """Closing-segment and lock-link damping ratio (reduced mass of the two anchors). [default]"""
     reel_speed: float = 2.0
     """Rest-length shrink rate of each segment, m/s. [default]"""
-    max_tension: float = 22.0
-    """Winch stall tension per segment, N. [default] Without a cap the kinematic reel-in stretches a
-    segment whose anchors cannot follow (net wrapped on the target) without bound: about 2e4 N on a
-    gram-scale knot after 1 s, and the world diverges. 22 N equals Botta's constant pull."""
+    max_tension: float | None = None
+    """Optional winch stall tension per segment, N (None: uncapped, as MODEL.md specifies). A real
+    winch stalls; 22 N would equal Botta's constant pull. [option]"""
     pull_force: float = 22.0
     """Constant-force law: 2 m_corner L / T^2 with m_corner = 0.5 kg, L = 22 m, T = 1 s, N. [src]"""
     lock_distance: float = 1.0
@@ -255,8 +254,10 @@ class ClosingConfig:
     def __post_init__(self):
         _check(self.law in ("winch", "constant_force"), "closing.law", self.law,
                "'winch' or 'constant_force'")
-        for n in ("stiffness", "reel_speed", "max_tension", "lock_distance", "lock_stiffness"):
+        for n in ("stiffness", "reel_speed", "lock_distance", "lock_stiffness"):
             _positive(f"closing.{n}", getattr(self, n))
+        if self.max_tension is not None:
+            _positive("closing.max_tension", self.max_tension)
         _nonneg("closing.pull_force", self.pull_force)
         _nonneg("closing.damping_ratio", self.damping_ratio)
         a, b = self.anchor_fractions

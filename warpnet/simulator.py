@@ -191,7 +191,7 @@ class Simulator:
         cl = cfg.closing
         m.closing_law = 0 if cl.law == "winch" else 1
         m.k_seg = cl.stiffness
-        m.max_tension = cl.max_tension
+        m.max_tension = 3.0e38 if cl.max_tension is None else cl.max_tension
         m.reel_speed = cl.reel_speed
         m.pull_force = cl.pull_force
         m.lock_dist = cl.lock_distance
