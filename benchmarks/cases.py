@@ -24,6 +24,7 @@ def _sim(device: str, preset: str = "reference", **integrator):
     import warpnet
 
     cfg = warpnet.preset(preset)
+    integrator = {"kernel": os.environ.get("WARPNET_KERNEL", "auto"), **integrator}
     if integrator:
         cfg = cfg.replace(integrator=integrator)
     return warpnet.Simulator(cfg, device=device)
@@ -66,6 +67,7 @@ def _rollout(rec, sim, n, repeats, label="rollout"):
     rec.add(f"{label}_score_s[n={n}]", float(np.median(scores)), "s", note="hulls and QoIs on the host",
             **cfg)
     rec.add(f"{label}_success_rate[n={n}]", float(res.success.mean()), "", **cfg)
+    rec.add(f"{label}_n_diverged[n={n}]", int((~res.ok).sum()), "", **cfg)
     return res
 
 
@@ -174,3 +176,30 @@ def saltelli_fixed(rec, device, repeats, quick):
                 ci=[[float(a) for a in c] for c in oi.first_ci["saltelli2010"]])
         rec.add(f"{name}_ST_jansen", [float(v) for v in oi.total["jansen"]], "",
                 ci=[[float(a) for a in c] for c in oi.total_ci["jansen"]])
+
+
+@benchmark("kernel_parity", devices=("cuda",))
+def kernel_parity(rec, device, repeats, quick):
+    """Fused against reference kernels on the same device and scenarios (results and final state)."""
+    import warpnet
+
+    for preset, n in (("small", 64), ("reference", 32)):
+        t = _targets(n, seed=11)
+        out = {}
+        for kind in ("reference", "fused"):
+            cfg = warpnet.preset(preset).replace(integrator={"kernel": kind})
+            out[kind] = warpnet.Simulator(cfg, device=device).run(t, controller=warpnet.FixedControl(),
+                                                                    keep_final=True, record_mu=True)
+        a, b = out["reference"], out["fused"]
+        dx = np.linalg.norm(a.mu_positions - b.mu_positions, axis=-1).max(axis=(0, 2))
+        k15 = np.searchsorted(a.mu_times, 15.0)
+        cfg = {"preset": preset, "n": n}
+        same = all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("t_open", "t_close", "locked_pairs",
+                                                                         "status"))
+        rec.add(f"{preset}_identical_results", bool(same), "", **cfg)
+        diff = np.nanmax(np.abs(a.final_positions - b.final_positions))
+        rec.add(f"{preset}_final_state_max_diff", float(diff), "m", **cfg)
+        rec.add(f"{preset}_mu_max_dev_until_15s", float(np.nanmax(dx[: k15 + 1])), "m", **cfg)
+        rec.add(f"{preset}_t_close_max_diff", float(np.nanmax(np.abs(a.t_close - b.t_close))), "s", **cfg)
+        rec.add(f"{preset}_success_rates_ref_fused", [float(a.success.mean()), float(b.success.mean())], "",
+                **cfg)

@@ -34,15 +34,13 @@ def segment_force(m: ModelData, wd: WorldData, w: int, s: int, xi: wp.vec3, vi: 
 
 
 @wp.func
-def closing_force(m: ModelData, wd: WorldData, w: int, slot: int, xi: wp.vec3, vi: wp.vec3,
-                  x: wp.array2d(dtype=wp.vec3), v: wp.array2d(dtype=wp.vec3)):
-    """Closing force on the anchor in ring slot `slot`: its segments to the previous and next anchor."""
+def closing_force(m: ModelData, wd: WorldData, w: int, slot: int, xi: wp.vec3, vi: wp.vec3, xp: wp.vec3,
+                  vp: wp.vec3, xn: wp.vec3, vn: wp.vec3):
+    """Closing force on the anchor in ring slot `slot` from its segments to the previous anchor
+    (state xp, vp) and the next one (xn, vn)."""
     prev = (slot + N_ANCHORS - 1) % N_ANCHORS
-    nxt = (slot + 1) % N_ANCHORS
-    jp = m.anchor[prev]
-    jn = m.anchor[nxt]
-    f = segment_force(m, wd, w, prev, xi, vi, x[w, jp], v[w, jp])
-    f = f + segment_force(m, wd, w, slot, xi, vi, x[w, jn], v[w, jn])
+    f = segment_force(m, wd, w, prev, xi, vi, xp, vp)
+    f = f + segment_force(m, wd, w, slot, xi, vi, xn, vn)
     return f
 
 

@@ -3,6 +3,8 @@ regularised Coulomb friction relative to the rotating target surface."""
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def cylinder_sdf(p: wp.vec3, radius: float, half: float):

@@ -9,29 +9,22 @@ Both run the same ``world_update`` and ``node_update`` functions.
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})
+
 from .closing import closing_force
 from .contact import contact_force
 from .threads import link_force
 from .thrust import thrust_force
 from .triggers import world_update
-from .types import PHASE_CLOSING, PHASE_DONE, PHASE_FROZEN, ModelData, State, WorldData
+from .types import N_ANCHORS, PHASE_CLOSING, PHASE_DONE, PHASE_FROZEN, ModelData, State, WorldData
 
 
 @wp.func
-def node_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.vec3, vi: wp.vec3,
-               x: wp.array2d(dtype=wp.vec3), v: wp.array2d(dtype=wp.vec3)):
-    """Total force on node i of world w at the current step."""
+def local_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.vec3, vi: wp.vec3):
+    """The forces on node i that need no other node's state: tether, thrust, contact."""
     f = wp.vec3(0.0)
-    for s in range(m.nbr.shape[1]):
-        j = m.nbr[i, s]
-        if j >= 0:
-            f = f + link_force(xi, vi, x[w, j], v[w, j], m.nbr_rest[i, s], m.nbr_k[i, s], m.nbr_c[i, s])
     if i == m.tether_node:
         f = f + link_force(xi, vi, m.tether_anchor, wp.vec3(0.0), m.tether_rest, m.tether_k, m.tether_c)
-    if phase == PHASE_CLOSING:
-        slot = m.anchor_slot[i]
-        if slot >= 0:
-            f = f + closing_force(m, wd, w, slot, xi, vi, x, v)
     if i >= m.n_knots:
         f = f + thrust_force(phase, wd.thrust[w, i - m.n_knots])
     if m.contact_on != 0:
@@ -42,10 +35,40 @@ def node_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.v
 
 
 @wp.func
+def node_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.vec3, vi: wp.vec3,
+               x: wp.array2d(dtype=wp.vec3), v: wp.array2d(dtype=wp.vec3)):
+    """Total force on node i of world w at the current step (neighbours read from x, v)."""
+    f = local_force(m, wd, w, i, phase, xi, vi)
+    for s in range(m.nbr.shape[1]):
+        j = m.nbr[i, s]
+        if j >= 0:
+            f = f + link_force(xi, vi, x[w, j], v[w, j], m.nbr_rest[i, s], m.nbr_k[i, s], m.nbr_c[i, s])
+    if phase == PHASE_CLOSING:
+        slot = m.anchor_slot[i]
+        if slot >= 0:
+            jp = m.anchor[(slot + N_ANCHORS - 1) % N_ANCHORS]
+            jn = m.anchor[(slot + 1) % N_ANCHORS]
+            f = f + closing_force(m, wd, w, slot, xi, vi, x[w, jp], v[w, jp], x[w, jn], v[w, jn])
+    return f
+
+
+@wp.func
+def euler_update(m: ModelData, wd: WorldData, w: int, i: int, xi: wp.vec3, vi: wp.vec3, ci: wp.vec3,
+                 f: wp.vec3):
+    """Semi-implicit Euler with a Kahan-compensated position sum; flags a non-finite or too-fast node.
+    Returns (x', v', c')."""
+    vn = vi + f * (m.inv_mass[i] * m.dt)
+    y = vn * m.dt - ci
+    xn = xi + y
+    if not (wp.isfinite(xn) and wp.isfinite(vn)) or wp.length(vn) > m.max_speed:
+        wd.bad[w] = 1
+    return xn, vn, (xn - xi) - y
+
+
+@wp.func
 def node_update(m: ModelData, wd: WorldData, w: int, i: int, s_in: State, s_out: State):
-    """Semi-implicit Euler for node i: v' = v + dt F / m, x' = x + dt v' (Kahan-compensated sum).
-    Frozen worlds are skipped; a non-finite or too-fast result flags the world (it is frozen at the
-    next world update)."""
+    """Semi-implicit Euler for node i: v' = v + dt F / m, x' = x + dt v'. Frozen worlds are skipped;
+    a DONE world copies its state into the other buffer once."""
     phase = wd.phase[w]
     if phase == PHASE_FROZEN:
         return
@@ -58,14 +81,10 @@ def node_update(m: ModelData, wd: WorldData, w: int, i: int, s_in: State, s_out:
         s_out.xc[w, i] = ci
         return
     f = node_force(m, wd, w, i, phase, xi, vi, s_in.x, s_in.v)
-    vn = vi + f * (m.inv_mass[i] * m.dt)
-    y = vn * m.dt - ci
-    xn = xi + y
-    if not (wp.isfinite(xn) and wp.isfinite(vn)) or wp.length(vn) > m.max_speed:
-        wd.bad[w] = 1
+    xn, vn, cn = euler_update(m, wd, w, i, xi, vi, ci, f)
     s_out.x[w, i] = xn
     s_out.v[w, i] = vn
-    s_out.xc[w, i] = (xn - xi) - y
+    s_out.xc[w, i] = cn
 
 
 @wp.kernel
@@ -108,4 +127,5 @@ def launch_step(m, wd, s_in, s_out, nworld: int, n_nodes: int, device):
 
 def launch_rollout(m, wd, s_a, s_b, nworld: int, n_steps: int, parity: int, device):
     """n_steps of every world with the CPU launch shape (one launch)."""
-    wp.launch(rollout_kernel, dim=nworld, inputs=[m, wd, s_a, s_b, n_steps, parity], device=device)
+    # block_dim=1: independent worlds, also when warp.config.enable_cpu_blocks is on (fused path tests)
+    wp.launch(rollout_kernel, dim=nworld, inputs=[m, wd, s_a, s_b, n_steps, parity], device=device, block_dim=1)

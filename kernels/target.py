@@ -2,6 +2,8 @@
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def euler_rate(w: wp.vec3d, inertia: wp.vec3d):

@@ -26,3 +26,18 @@ def test_reference_net_fixed_control_capture_and_miss():
     # timeline: opened, closed inside the thrust window, scored 10 s later
     assert np.all(res.t_open < res.t_close) and np.all(res.t_close <= 25.0 + 1e-9)
     np.testing.assert_allclose(res.t_end - res.t_close, 10.0, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_wrapped_net_stays_finite_with_the_winch_stall():
+    # Scenario 3 of benchmarks/cases.py's 2,500: with the spec's uncapped winch the wrapped net is
+    # pulled at kN, a knot hits the target at 70 m/s and the world diverges at t = 21.39 s; the
+    # 22 N stall keeps it finite to t_end.
+    from benchmarks.cases import _targets
+
+    t = _targets(2500)[[3]]
+    capped = warpnet.Simulator(warpnet.reference(), device="cpu").run(t, controller=warpnet.FixedControl())
+    assert capped.ok.all() and np.isfinite(capped.cqi).all()
+    uncapped = warpnet.Simulator(warpnet.reference().replace(closing={"max_tension": None}), device="cpu")
+    res = uncapped.run(t, controller=warpnet.FixedControl())
+    assert not res.ok[0]  # the spec's literal law: flagged, frozen, excluded

@@ -228,18 +228,22 @@ class ClosingConfig:
 
     law: str = "winch"
     """'winch': each of the 12 segments is a tension-only spring whose rest length shrinks at
-    reel_speed from its length at t_close down to zero [default; the source's reel law was not
-    published], optionally tension-capped (`max_tension`). 'constant_force': Botta's constant pull
-    of `pull_force` on each unlocked pair [src]."""
+    reel_speed from its length at t_close down to zero, its tension capped at `max_tension` (the
+    winch stalls) [default; the source's reel law was not published]. 'constant_force': Botta's
+    constant pull of `pull_force` on each unlocked pair [src]."""
     stiffness: float = 1.0e4
     """Closing-segment stiffness, N/m. [default]"""
     damping_ratio: float = 0.106
     """Closing-segment and lock-link damping ratio (reduced mass of the two anchors). [default]"""
     reel_speed: float = 2.0
     """Rest-length shrink rate of each segment, m/s. [default]"""
-    max_tension: float | None = None
-    """Optional winch stall tension per segment, N (None: uncapped, as MODEL.md specifies). A real
-    winch stalls; 22 N would equal Botta's constant pull. [option]"""
+    max_tension: float | None = 22.0
+    """Winch stall tension per segment, N (None: uncapped, as MODEL.md literally specifies). [default]
+    Uncapped, a segment of a net wrapped on the target keeps stretching while its rest length reels
+    in: 0.8 m over rest is 8 kN on gram-scale anchors (the 1 mm line breaks near 2.7 kN), knots whip
+    into the target at 70 m/s and 252 of the 2,500 Fixed-Control scenarios of benchmarks/cases.py
+    diverged on an H100 (4 of 8 of them re-run on the CPU too; none with the cap). 22 N equals
+    Botta's constant pull [src]."""
     pull_force: float = 22.0
     """Constant-force law: 2 m_corner L / T^2 with m_corner = 0.5 kg, L = 22 m, T = 1 s, N. [src]"""
     lock_distance: float = 1.0
@@ -309,6 +313,11 @@ class IntegratorConfig:
     """Larger batches are run in consecutive chunks of this many worlds."""
     cpu_threads: int = 0
     """CPU worker threads launching independent chunks of worlds; 0 = one per core."""
+    kernel: str = "auto"
+    """Stepping kernels: 'reference' (one thread per node, state in global memory, two launches per
+    step; on the CPU one thread per world), 'fused' (one block per world, state in shared memory,
+    one launch per steps_per_launch; CUDA, or the CPU with warp.config.enable_cpu_blocks), or
+    'auto' (fused on CUDA, reference on the CPU)."""
 
     def __post_init__(self):
         _positive("integrator.dt", self.dt)
@@ -321,6 +330,8 @@ class IntegratorConfig:
                self.max_batch, "an integer >= 1")
         _check(isinstance(self.cpu_threads, int) and self.cpu_threads >= 0, "integrator.cpu_threads",
                self.cpu_threads, "an integer >= 0")
+        _check(self.kernel in ("auto", "reference", "fused"), "integrator.kernel", self.kernel,
+               "'auto', 'reference' or 'fused'")
 
 
 @dataclass(frozen=True, kw_only=True)

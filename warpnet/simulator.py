@@ -22,6 +22,7 @@ import numpy as np
 import warp as wp
 from scipy.spatial.transform import Rotation
 
+from kernels import fused as _fused
 from kernels import integrate as _integrate
 from kernels import types as _types
 
@@ -152,6 +153,10 @@ class Simulator:
         """Compile (or load from Warp's cache) the kernels for this device; returns seconds."""
         t0 = time.perf_counter()
         wp.load_module(_integrate, device=self.device)
+        kind = self.cfg.integrator.kernel
+        if kind == "fused" or (kind == "auto" and self.device != "cpu"):
+            k = _fused.fused_kernel(self.model.n_nodes)
+            wp.load_module(k.module, device=self.device)
         return time.perf_counter() - t0
 
     # ------------------------------------------------------------------ internals
@@ -356,6 +361,10 @@ class Batch:
         self.a, self.b = sim._states(self.n)
         self.steps = 0
         self._graphs: dict = {}
+        kind = sim.cfg.integrator.kernel
+        self.fused = kind == "fused" or (kind == "auto" and self.device != "cpu")
+        if self.fused and self.device == "cpu" and not wp.config.enable_cpu_blocks:
+            raise ValueError("integrator.kernel = 'fused' on the CPU needs warp.config.enable_cpu_blocks = True")
 
     @property
     def device(self) -> str:
@@ -367,7 +376,9 @@ class Batch:
         if n_steps <= 0:
             return
         nn = self.sim.model.n_nodes
-        if self.device == "cpu":
+        if self.fused:
+            _fused.launch_fused(self.m, self.wd, self.a, self.n, nn, n_steps, self.device)
+        elif self.device == "cpu":
             _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.n, n_steps, 0, self.device)
             if n_steps % 2:
                 self.a, self.b = self.b, self.a

@@ -316,8 +316,6 @@ class NetModel:
         if lock_rest not in ("zero", "at_lock"):
             raise ValueError(f"lock_rest = {lock_rest!r}: allowed 'zero' or 'at_lock'")
         self.lock_rest = lock_rest
-        if cfg.closing.max_tension is not None:
-            raise ValueError("the reference implements the uncapped winch only (closing.max_tension = None)")
         self.cfg = cfg
         scen = np.asarray(scenario, dtype=float).reshape(-1)
         if scen.shape != (18,):
@@ -550,6 +548,9 @@ class NetModel:
         f = self.k * stretch + self.c * ddot
         np.maximum(f, 0.0, out=f)
         f[stretch <= 0.0] = 0.0
+        cap = self.cfg.closing.max_tension
+        if cap is not None and ps.phase == CLOSING and self.cfg.closing.law == "winch":
+            np.minimum(f[self.sl_cl], cap, out=f[self.sl_cl])  # the winch stalls (docs/physics.md)
         f += self.fconst
         f *= inv_d  # zero where d < 1e-9
         fe = dx * f[:, None]

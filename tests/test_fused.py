@@ -1,0 +1,47 @@
+"""The fused one-block-per-world kernel against the reference kernels (CPU, cooperative fibers)."""
+
+import numpy as np
+import pytest
+import warp as wp
+from conftest import random_scenarios
+
+import warpnet
+
+
+@pytest.fixture
+def cpu_blocks():
+    old = wp.config.enable_cpu_blocks
+    wp.config.enable_cpu_blocks = True
+    yield
+    wp.config.enable_cpu_blocks = old
+
+
+def test_fused_kernel_reproduces_reference_kernels(cpu_blocks):
+    # Same physics functions in the same order: every result, recording and the final state must
+    # agree bit for bit. A shortened timeline keeps it fast while covering every phase.
+    # planes moved up to z = -4 m (open) and -5 m (close) for Z_D = -40 m, so that the short timeline
+    # crosses both
+    base = warpnet.small().replace(mission={"t_on": 2.0, "close_timeout": 1.0, "capture_duration": 1.5,
+                                            "open_offset": 36.0, "close_offset": -35.0})
+    scen = random_scenarios(3, seed=5)
+    scen[:, 2] = -40.0
+    out = {}
+    for kind in ("reference", "fused"):
+        sim = warpnet.Simulator(base.replace(integrator={"kernel": kind, "cpu_threads": 1,
+                                                         "steps_per_launch": 500}), device="cpu")
+        out[kind] = sim.run(scen, keep_final=True, record_mu=True, snapshot_times=[1.0, 3.0])
+    a, b = out["reference"], out["fused"]
+    assert a.ok.all() and (a.t_close < 3.0 + 1e-9).all()
+    for f in ("cqi", "t_open", "t_close", "t_end", "locked_pairs", "status", "steps"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    np.testing.assert_array_equal(a.final_positions, b.final_positions)
+    np.testing.assert_array_equal(a.mu_positions, b.mu_positions)
+    np.testing.assert_array_equal(a.snapshots, b.snapshots)
+
+
+def test_fused_needs_cpu_blocks_on_cpu():
+    sim = warpnet.Simulator(warpnet.small().replace(integrator={"kernel": "fused"}), device="cpu")
+    if wp.config.enable_cpu_blocks:
+        pytest.skip("enable_cpu_blocks is on in this process")
+    with pytest.raises(ValueError, match="enable_cpu_blocks"):
+        sim.batch(random_scenarios(1))
