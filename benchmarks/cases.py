@@ -80,6 +80,8 @@ def rollout_reference(rec, device, repeats, quick):
         sizes = [1, 2] if quick else [1, 16, 64]
     else:
         sizes = [256] if quick else [256, 2500, 10000]
+    if os.environ.get("BENCH_SIZES"):
+        sizes = [int(v) for v in os.environ["BENCH_SIZES"].split(",")]
     for n in sizes:
         _rollout(rec, sim, n, 1 if n >= 64 or quick else repeats)
 
@@ -194,11 +196,14 @@ def kernel_parity(rec, device, repeats, quick):
         dx = np.linalg.norm(a.mu_positions - b.mu_positions, axis=-1).max(axis=(0, 2))
         k15 = np.searchsorted(a.mu_times, 15.0)
         cfg = {"preset": preset, "n": n}
-        same = all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("t_open", "t_close", "locked_pairs",
-                                                                         "status"))
-        rec.add(f"{preset}_identical_results", bool(same), "", **cfg)
-        diff = np.nanmax(np.abs(a.final_positions - b.final_positions))
-        rec.add(f"{preset}_final_state_max_diff", float(diff), "m", **cfg)
+        differ = np.zeros(n, bool)
+        for f in ("t_open", "t_close", "locked_pairs", "status", "cqi"):
+            differ |= ~np.isclose(getattr(a, f), getattr(b, f), rtol=0, atol=0, equal_nan=True)
+        rec.add(f"{preset}_worlds_differing", int(differ.sum()), "", **cfg)
+        both = a.ok & b.ok
+        diff = np.abs(a.final_positions[both] - b.final_positions[both]).max() if both.any() else float("nan")
+        rec.add(f"{preset}_final_state_max_diff_ok_worlds", float(diff), "m", **cfg)
+        rec.add(f"{preset}_diverged_ref_fused", [int((~a.ok).sum()), int((~b.ok).sum())], "", **cfg)
         rec.add(f"{preset}_mu_max_dev_until_15s", float(np.nanmax(dx[: k15 + 1])), "m", **cfg)
         rec.add(f"{preset}_t_close_max_diff", float(np.nanmax(np.abs(a.t_close - b.t_close))), "s", **cfg)
         rec.add(f"{preset}_success_rates_ref_fused", [float(a.success.mean()), float(b.success.mean())], "",

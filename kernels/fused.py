@@ -22,7 +22,7 @@ from .closing import closing_force
 from .integrate import euler_update, local_force
 from .threads import link_force
 from .triggers import world_update
-from .types import N_ANCHORS, N_MU, PHASE_CLOSING, PHASE_DONE, ModelData, State, WorldData
+from .types import N_ANCHORS, N_MU, PHASE_CLOSING, PHASE_DONE, PHASE_FROZEN, ModelData, State, WorldData
 
 vec6 = wp.types.vector(length=6, dtype=float)
 
@@ -105,6 +105,9 @@ def fused_kernel(n_nodes: int, min_blocks: int = 1):
             code = int(0)
             if j == 0:
                 world_update(m, wd, w, s.x)
+                if wd.phase[w] == PHASE_DONE:
+                    # the registers hold the final state and are written back below: no copy step
+                    wd.phase[w] = PHASE_FROZEN
                 code = wd.step[w] * 8 + wd.phase[w]
             code = wp.tile_from_thread(shape=1, value=code, thread_idx=0, storage="shared")[0]
             phase = code % 8

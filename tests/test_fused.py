@@ -25,6 +25,9 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks):
                                             "open_offset": 36.0, "close_offset": -35.0})
     scen = random_scenarios(3, seed=5)
     scen[:, 2] = -40.0
+    # world 0 never reaches its close plane (-25 m): closed by timeout, its t_end is the step budget's
+    # last step, where a DONE world must still end FROZEN (not be reported diverged)
+    scen[0, 2] = -60.0
     out = {}
     for kind in ("reference", "fused"):
         sim = warpnet.Simulator(base.replace(integrator={"kernel": kind, "cpu_threads": 1,
@@ -32,6 +35,7 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks):
         out[kind] = sim.run(scen, keep_final=True, record_mu=True, snapshot_times=[1.0, 3.0])
     a, b = out["reference"], out["fused"]
     assert a.ok.all() and (a.t_close < 3.0 + 1e-9).all()
+    assert a.status[0] & 2 and a.t_end[0] == pytest.approx(base.mission.t_max)
     for f in ("cqi", "t_open", "t_close", "t_end", "locked_pairs", "status", "steps"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
     np.testing.assert_array_equal(a.final_positions, b.final_positions)

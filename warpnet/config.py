@@ -316,8 +316,8 @@ class IntegratorConfig:
     kernel: str = "auto"
     """Stepping kernels: 'reference' (one thread per node, state in global memory, two launches per
     step; on the CPU one thread per world), 'fused' (one block per world, state in shared memory,
-    one launch per steps_per_launch; CUDA, or the CPU with warp.config.enable_cpu_blocks), or
-    'auto' (fused on CUDA, reference on the CPU)."""
+    one launch per steps_per_launch; CUDA, or the CPU with warp.config.enable_cpu_blocks; measured
+    slower on an H100 so far, see benchmarks/NOTES.md), or 'auto' (= 'reference')."""
 
     def __post_init__(self):
         _positive("integrator.dt", self.dt)

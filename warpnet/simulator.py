@@ -154,7 +154,7 @@ class Simulator:
         t0 = time.perf_counter()
         wp.load_module(_integrate, device=self.device)
         kind = self.cfg.integrator.kernel
-        if kind == "fused" or (kind == "auto" and self.device != "cpu"):
+        if kind == "fused":
             k = _fused.fused_kernel(self.model.n_nodes)
             wp.load_module(k.module, device=self.device)
         return time.perf_counter() - t0
@@ -362,7 +362,7 @@ class Batch:
         self.steps = 0
         self._graphs: dict = {}
         kind = sim.cfg.integrator.kernel
-        self.fused = kind == "fused" or (kind == "auto" and self.device != "cpu")
+        self.fused = kind == "fused"
         if self.fused and self.device == "cpu" and not wp.config.enable_cpu_blocks:
             raise ValueError("integrator.kernel = 'fused' on the CPU needs warp.config.enable_cpu_blocks = True")
 
