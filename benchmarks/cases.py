@@ -208,3 +208,98 @@ def kernel_parity(rec, device, repeats, quick):
         rec.add(f"{preset}_t_close_max_diff", float(np.nanmax(np.abs(a.t_close - b.t_close))), "s", **cfg)
         rec.add(f"{preset}_success_rates_ref_fused", [float(a.success.mean()), float(b.success.mean())], "",
                 **cfg)
+
+
+def _reference_capture(args):
+    import warpnet
+    from benchmarks.baselines import reference as ref
+
+    preset, row = args
+    return ref.simulate_fixed_step(warpnet.preset(preset), row, dt=1e-4, record_dt=0.1)
+
+
+@benchmark("fidelity", devices=("cpu", "cuda"))
+def fidelity(rec, device, repeats, quick):
+    """warpnet (float32) against the float64 NumPy reference on a fixed set of whole captures."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    import warpnet
+
+    n = 2 if quick else int(os.environ.get("FIDELITY_N", "8"))
+    t = _targets(n, seed=3)
+    sim = _sim(device)
+    res = sim.run(t, controller=warpnet.FixedControl(), record_mu=True)
+    scen = res.inputs
+    with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as ex:
+        refs = list(ex.map(_reference_capture, [("reference", row) for row in scen]))
+    keys = ("t_open", "t_close", "cqi", "locked_pairs")
+    f64 = {k: np.array([r[k] for r in refs], dtype=float) for k in keys}
+    succ64 = np.array([bool(r["success"]) for r in refs])
+    mu64 = [r["mu_traj"] for r in refs]
+    for tt in (5.0, 10.0, 15.0):
+        k = int(round(tt / 0.1))
+        dev = max(float(np.linalg.norm(res.mu_positions[w, k] - mu64[w][k], axis=-1).max()) for w in range(n))
+        rec.add(f"mu_max_dev_at_{tt:g}s", dev, "m", n=n, device=sim.device)
+    rec.add("t_open_max_abs_diff", float(np.nanmax(np.abs(res.t_open - f64["t_open"]))), "s", n=n)
+    rec.add("t_close_abs_diff", np.abs(res.t_close - f64["t_close"]).tolist(), "s", n=n)
+    rec.add("cqi_f32_f64", [res.cqi.tolist(), f64["cqi"].tolist()], "", n=n)
+    rec.add("locked_f32_f64", [res.locked_pairs.tolist(), f64["locked_pairs"].astype(int).tolist()], "", n=n)
+    rec.add("success_agree", float(np.mean(res.success == succ64)), "", n=n)
+    rec.add("reference_wall_s_per_capture", float(np.mean([r["wall_time_s"] for r in refs])), "s", n=n)
+
+
+@benchmark("scaling")
+def scaling(rec, device, repeats, quick):
+    """Stepping cost against batch size and net size N (free flight), with a plot."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import warpnet
+
+    Ns = [7, 15] if quick else [7, 11, 15, 23, 31]
+    if device == "cpu":
+        batches = [1, 4] if quick else [1, 4, 16, 64]
+    else:
+        batches = [16, 256] if quick else [1, 16, 256, 1024, 4096, 16384]
+    steps = 200 if quick else (5000 if device == "cpu" else 2000)
+    lanes = (os.cpu_count() or 1) if device == "cpu" else 1
+    table = {}
+    for N in Ns:
+        cfg = warpnet.reference().replace(net={"n_side": N, "side_length": float(N - 1)})
+        sim = warpnet.Simulator(cfg, device=device)
+        for nb in batches:
+            scen = np.hstack([_targets(nb), np.tile(_controls_mean(), (nb, 1))])
+            parts = np.array_split(np.arange(nb), min(lanes, nb))
+            bs = [sim.batch(scen[p]) for p in parts]
+            for b in bs:
+                b.advance(2)  # compile, first launches, graph capture
+            rates = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                if len(bs) == 1:
+                    bs[0].advance(steps)
+                    bs[0].done()
+                else:
+                    with ThreadPoolExecutor(len(bs)) as ex:
+                        list(ex.map(lambda b: (b.advance(steps), b.done()), bs))
+                rates.append(nb * steps * N * N / (time.perf_counter() - t0))
+            table[(N, nb)] = float(np.median(rates))
+            rec.add(f"knot_steps_per_s[N={N},n={nb}]", table[(N, nb)], "1/s", N=N, n=nb, steps=steps,
+                    lanes=len(bs), device=sim.device, spread=[float(min(rates)), float(max(rates))])
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for N in Ns:
+        ax.plot(batches, [table[(N, b)] for b in batches], "o-", label=f"N = {N} ({N * N} knots)")
+    ax.set(xscale="log", yscale="log", xlabel="worlds per batch", ylabel="knot-steps / s",
+           title=f"warpnet stepping throughput ({device})")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results"))
+    os.makedirs(out, exist_ok=True)
+    path = os.path.join(out, f"scaling_{device.split(':')[0]}.png")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    rec.add("plot", path, "")
