@@ -163,6 +163,8 @@ def test_trigger_times_match_point_mass_trajectory(trigger):
     #    have been ms off: this is what the compensation buys (and why the test would catch its loss)
     t_open32, _ = crossings(z32)
     assert abs(t_open32 - t_open64) > 1e-3
+    # the drift itself: 2.6 cm after 15 s (30 m) of coasting (kernels/types.py quotes this figure)
+    assert 0.02 < abs(float(z32[150_000, 0]) - z64[150_000, 0]) < 0.03
 
 
 def ring_batch(u_in: float, law: str = "constant_force"):

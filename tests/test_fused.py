@@ -45,7 +45,10 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks):
 
 def test_fused_needs_cpu_blocks_on_cpu():
     sim = warpnet.Simulator(warpnet.small().replace(integrator={"kernel": "fused"}), device="cpu")
-    if wp.config.enable_cpu_blocks:
-        pytest.skip("enable_cpu_blocks is on in this process")
-    with pytest.raises(ValueError, match="enable_cpu_blocks"):
-        sim.batch(random_scenarios(1))
+    old = wp.config.enable_cpu_blocks
+    wp.config.enable_cpu_blocks = False
+    try:
+        with pytest.raises(ValueError, match="enable_cpu_blocks"):
+            sim.batch(random_scenarios(1))
+    finally:
+        wp.config.enable_cpu_blocks = old

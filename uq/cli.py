@@ -70,7 +70,9 @@ def _make_sim(args):
     if args.sim == "warpnet":
         import warpnet  # lazy: heavy, and absent where only the analyses are used
 
-        return warpnet.Simulator(warpnet.config.preset(args.preset), device=args.device)
+        # the simulator's own bar shows the stepping inside each chunk (hours per chunk on a CPU)
+        return warpnet.Simulator(warpnet.config.preset(args.preset), device=args.device,
+                                 progress=not args.no_progress)
     return _import(args.sim)(args.preset, args.device)
 
 
