@@ -3,7 +3,7 @@ regularised Coulomb friction relative to the rotating target surface."""
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options({"enable_backward": False})  # forward simulation only: faster builds
 
 
 @wp.func

@@ -44,7 +44,7 @@ def _v(p: vec6):
 
 @wp.func
 def _is_snapshot(m: ModelData, step: int):
-    hit = int(0)
+    hit = int(0)  # noqa: UP018 (Warp: a dynamic variable, mutable inside the loop)
     for k in range(m.snap_step.shape[0]):
         if m.snap_step[k] == step:
             hit = 1
@@ -102,7 +102,7 @@ def fused_kernel(n_nodes: int, min_blocks: int = 1):
         tb = wp.tile_zeros(shape=n_nodes, dtype=vec6, storage="shared")
         wp.tile_scatter_masked(ta, j, _pack(xj, vj), own)
         for k in range(n_steps):
-            code = int(0)
+            code = int(0)  # noqa: UP018 (Warp: a dynamic variable)
             if j == 0:
                 world_update(m, wd, w, s.x)
                 if wd.phase[w] == PHASE_DONE:

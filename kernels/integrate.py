@@ -9,14 +9,14 @@ Both run the same ``world_update`` and ``node_update`` functions.
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
-
 from .closing import closing_force
 from .contact import contact_force
 from .threads import link_force
 from .thrust import thrust_force
 from .triggers import world_update
 from .types import N_ANCHORS, PHASE_CLOSING, PHASE_DONE, PHASE_FROZEN, ModelData, State, WorldData
+
+wp.set_module_options({"enable_backward": False})  # forward simulation only: faster builds
 
 
 @wp.func
@@ -128,4 +128,5 @@ def launch_step(m, wd, s_in, s_out, nworld: int, n_nodes: int, device):
 def launch_rollout(m, wd, s_a, s_b, nworld: int, n_steps: int, parity: int, device):
     """n_steps of every world with the CPU launch shape (one launch)."""
     # block_dim=1: independent worlds, also when warp.config.enable_cpu_blocks is on (fused path tests)
-    wp.launch(rollout_kernel, dim=nworld, inputs=[m, wd, s_a, s_b, n_steps, parity], device=device, block_dim=1)
+    wp.launch(rollout_kernel, dim=nworld, inputs=[m, wd, s_a, s_b, n_steps, parity], device=device,
+              block_dim=1)

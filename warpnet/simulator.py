@@ -364,7 +364,8 @@ class Batch:
         kind = sim.cfg.integrator.kernel
         self.fused = kind == "fused"
         if self.fused and self.device == "cpu" and not wp.config.enable_cpu_blocks:
-            raise ValueError("integrator.kernel = 'fused' on the CPU needs warp.config.enable_cpu_blocks = True")
+            raise ValueError("integrator.kernel = 'fused' on the CPU needs "
+                             "warp.config.enable_cpu_blocks = True")
 
     @property
     def device(self) -> str:
