@@ -22,7 +22,7 @@ from .closing import closing_force
 from .integrate import euler_update, local_force
 from .threads import link_force
 from .triggers import world_update
-from .types import N_ANCHORS, N_MU, PHASE_CLOSING, PHASE_DONE, PHASE_FROZEN, ModelData, State, WorldData
+from .types import N_ANCHORS, PHASE_CLOSING, PHASE_DONE, PHASE_FROZEN, ModelData, State, WorldData
 
 vec6 = wp.types.vector(length=6, dtype=float)
 
@@ -137,4 +137,4 @@ def launch_fused(m, wd, s, nworld: int, n_nodes: int, n_steps: int, device, min_
                     block_dim=block_dim(n_nodes), device=device)
 
 
-__all__ = ["fused_kernel", "launch_fused", "block_dim", "N_MU"]
+__all__ = ["fused_kernel", "launch_fused", "block_dim"]
