@@ -107,13 +107,13 @@ def world_step(m: ModelData, wd: WorldData, w: int, s_in: State, s_out: State):
 
 
 @wp.kernel
-def rollout_kernel(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps: int, parity: int):
-    """CPU: step world w n_steps times; step k reads A and writes B when (k + parity) is even."""
+def rollout_kernel(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps: int):
+    """CPU: step world w n_steps times; even steps read A and write B, odd steps the reverse."""
     w = wp.tid()
     for k in range(n_steps):
         if wd.phase[w] == PHASE_FROZEN:
             break
-        if (k + parity) % 2 == 0:
+        if k % 2 == 0:
             world_step(m, wd, w, s_a, s_b)
         else:
             world_step(m, wd, w, s_b, s_a)
@@ -125,8 +125,8 @@ def launch_step(m, wd, s_in, s_out, nworld: int, n_nodes: int, device):
     wp.launch(node_kernel, dim=(nworld, n_nodes), inputs=[m, wd, s_in, s_out], device=device)
 
 
-def launch_rollout(m, wd, s_a, s_b, nworld: int, n_steps: int, parity: int, device):
+def launch_rollout(m, wd, s_a, s_b, nworld: int, n_steps: int, device):
     """n_steps of every world with the CPU launch shape (one launch)."""
     # block_dim=1: independent worlds, also when warp.config.enable_cpu_blocks is on (fused path tests)
-    wp.launch(rollout_kernel, dim=nworld, inputs=[m, wd, s_a, s_b, n_steps, parity], device=device,
+    wp.launch(rollout_kernel, dim=nworld, inputs=[m, wd, s_a, s_b, n_steps], device=device,
               block_dim=1)

@@ -380,7 +380,7 @@ class Batch:
         if self.fused:
             _fused.launch_fused(self.m, self.wd, self.a, self.n, nn, n_steps, self.device)
         elif self.device == "cpu":
-            _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.n, n_steps, 0, self.device)
+            _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.n, n_steps, self.device)
             if n_steps % 2:
                 self.a, self.b = self.b, self.a
         else:

@@ -690,6 +690,32 @@ def _snapshot(model: NetModel, y: np.ndarray, t: float, n: int, q: np.ndarray, w
 # ----------------------------------------------------------------------------------------------------
 # Fixed-step semi-implicit Euler (the kernels' scheme)
 # ----------------------------------------------------------------------------------------------------
+def _phase_step(model: NetModel, ps: PhaseState, x: np.ndarray, t: float, t_open: float, timeout: bool,
+                t_on_hit: bool) -> tuple[float, bool, bool]:
+    """The phase machine at the start of a step (fixed-step) or piece (RK23), state x at time t:
+    t_open, FREE -> THRUST at t_on, THRUST -> CLOSING at the plane trigger or the timeout (segment
+    lengths recorded), locks while closing, DONE at t_close + capture_duration. Updates ``ps``;
+    returns (t_open, timeout, t_on_hit)."""
+    ms = model.cfg.mission
+    if not math.isfinite(t_open) and model.open_condition(x):
+        t_open = t
+    if ps.phase == FREE and t >= ms.t_on:
+        ps.phase = THRUST
+        t_on_hit = True
+    if ps.phase == THRUST:
+        trig = model.close_condition(x)
+        if trig or t >= ms.t_on + ms.close_timeout:
+            timeout = not trig
+            ps.phase = CLOSING
+            ps.t_close = t
+            ps.seg_len0 = model.segment_lengths(x)
+    if ps.phase == CLOSING:
+        model.update_locks(ps, x)
+        if t >= ps.t_close + ms.capture_duration:
+            ps.phase = DONE
+    return t_open, timeout, t_on_hit
+
+
 def simulate_fixed_step(cfg: SimConfig, scenario: np.ndarray, dt: float | None = None,
                         record_dt: float = 0.1, snapshot_times: tuple[float, ...] | list[float] = (), *,
                         t_end: float | None = None, start: dict[str, Any] | None = None,
@@ -759,22 +785,7 @@ def simulate_fixed_step(cfg: SimConfig, scenario: np.ndarray, dt: float | None =
         if not vmax2 <= ms2 or not np.all(np.isfinite(x)):
             diverged = True
             break
-        if not math.isfinite(t_open) and model.open_condition(x):
-            t_open = t
-        if ps.phase == FREE and t >= ms.t_on:
-            ps.phase = THRUST
-            t_on_hit = True
-        if ps.phase == THRUST:
-            trig = model.close_condition(x)
-            if trig or t >= ms.t_on + ms.close_timeout:
-                timeout = not trig
-                ps.phase = CLOSING
-                ps.t_close = t
-                ps.seg_len0 = model.segment_lengths(x)
-        if ps.phase == CLOSING:
-            model.update_locks(ps, x)
-            if t >= ps.t_close + ms.capture_duration:
-                ps.phase = DONE
+        t_open, timeout, t_on_hit = _phase_step(model, ps, x, t, t_open, timeout, t_on_hit)
         while snaps_pending and t >= snaps_pending[0]:
             snaps_pending.pop(0)
             snapshots.append(_snapshot(model, y, t, n, qs[k], ws[k], ps, t_open, timeout))
@@ -958,22 +969,7 @@ def simulate_rk23(cfg: SimConfig, scenario: np.ndarray, rtol: float = 1e-6, atol
     while True:
         x = xs(y)
         # phase switches at the start of a piece (state at t)
-        if not math.isfinite(t_open) and model.open_condition(x):
-            t_open = t
-        if ps.phase == FREE and t >= ms.t_on:
-            ps.phase = THRUST
-            t_on_hit = True
-        if ps.phase == THRUST:
-            trig = model.close_condition(x)
-            if trig or t >= ms.t_on + ms.close_timeout:
-                timeout = not trig
-                ps.phase = CLOSING
-                ps.t_close = t
-                ps.seg_len0 = model.segment_lengths(x)
-        if ps.phase == CLOSING:
-            model.update_locks(ps, x)
-            if t >= ps.t_close + ms.capture_duration:
-                ps.phase = DONE
+        t_open, timeout, t_on_hit = _phase_step(model, ps, x, t, t_open, timeout, t_on_hit)
         if ps.phase == DONE:
             break
         if t >= t_stop:
