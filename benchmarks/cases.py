@@ -37,14 +37,17 @@ def compile_time(rec, device, repeats, quick):
 
     wp.init()
     cache = wp.config.kernel_cache_dir
-    code = ("import time, warp as wp; wp.config.log_level = wp.LOG_WARNING; import warpnet;"
-            f"s = warpnet.Simulator(device={device!r}); t = time.perf_counter(); s.warmup();"
-            "print(time.perf_counter() - t)")
-    cold = not any("integrate" in e for e in os.listdir(cache)) if cache and os.path.isdir(cache) else True
-    for label in ("cold" if cold else "first", "cached"):
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                             env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
-        rec.add(f"{label}_s", float(out.stdout.strip().splitlines()[-1]), "s", device=device)
+    for kernel in ("reference", "fused"):
+        code = ("import time, warp as wp; wp.config.log_level = wp.LOG_WARNING; wp.config.enable_cpu_blocks = True;"
+                "import warpnet; cfg = warpnet.reference().replace(integrator={'kernel': %r});"
+                "s = warpnet.Simulator(cfg, device=%r); t = time.perf_counter(); s.warmup();"
+                "print(time.perf_counter() - t)") % (kernel, device)
+        mod = "integrate" if kernel == "reference" else "rollout_fused"
+        cold = not any(mod in e for e in os.listdir(cache)) if cache and os.path.isdir(cache) else True
+        for label in ("cold" if cold else "first", "cached"):
+            out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                                 env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+            rec.add(f"{kernel}_{label}_s", float(out.stdout.strip().splitlines()[-1]), "s", device=device)
 
 
 def _rollout(rec, sim, n, repeats, label="rollout"):
@@ -166,7 +169,7 @@ def saltelli_fixed(rec, device, repeats, quick):
     import warpnet
 
     M = 2 if quick else (500 if device != "cpu" else 20)
-    sim = warpnet.Simulator(warpnet.reference(), device=device)
+    sim = _sim(device)
     sim.warmup()
     out = os.path.join(os.environ.get("OUT", "runs"), f"saltelli_fixed_M{M}")
     t0 = time.perf_counter()
@@ -178,6 +181,50 @@ def saltelli_fixed(rec, device, repeats, quick):
                 ci=[[float(a) for a in c] for c in oi.first_ci["saltelli2010"]])
         rec.add(f"{name}_ST_jansen", [float(v) for v in oi.total["jansen"]], "",
                 ci=[[float(a) for a in c] for c in oi.total_ci["jansen"]])
+
+
+@benchmark("saltelli_all", devices=("cuda",))
+def saltelli_all(rec, device, repeats, quick):
+    """Sobol over all 18 inputs with M = 1,000 (20,000 runs) end to end: design, rollouts, indices."""
+    import uq
+    import warpnet
+
+    M = 2 if quick else int(os.environ.get("SALTELLI_ALL_M", "1000"))
+    sim = _sim(device)
+    sim.warmup()
+    out = os.path.join(os.environ.get("OUT", "runs"), f"saltelli_all_M{M}")
+    t0 = time.perf_counter()
+    st = uq.all_inputs_sobol(sim, M=M, seed=0, out=out, n_boot=200)
+    wall = time.perf_counter() - t0
+    n_runs = M * (len(warpnet.NAMES) + 2)
+    rec.add(f"wall_s[M={M}]", wall, "s", runs=n_runs, device=sim.device, kernel=sim.cfg.integrator.kernel,
+            timings=st.timings)
+    for name, oi in st.result.outputs.items():
+        rec.add(f"{name}_ST_jansen", dict(zip(warpnet.NAMES, (float(v) for v in oi.total["jansen"]))), "")
+        rec.add(f"{name}_S_saltelli2010", dict(zip(warpnet.NAMES, (float(v) for v in oi.first["saltelli2010"]))),
+                "")
+
+
+@benchmark("ppo_batch")
+def ppo_batch(rec, device, repeats, quick):
+    """One PPO update's worth of captures: 2,048 one-decision episodes (stable-baselines3's default
+    rollout buffer, n_steps = 2048) with random targets and random controls, at full physics."""
+    import warpnet
+
+    n = 16 if quick or device == "cpu" else int(os.environ.get("PPO_BATCH", "2048"))
+    rng = np.random.default_rng(SEED)
+    scen = warpnet.SPACE.from_unit(rng.random((n, 18)))
+    sim = _sim(device)
+    sim.warmup()
+    walls = []
+    for _ in range(1 if n >= 64 else repeats):
+        res = sim.run(scen)
+        walls.append(res.meta["wall_s"])
+    cfg = {"n": n, "device": sim.device, "kernel": sim.cfg.integrator.kernel}
+    rec.add(f"wall_s[n={n}]", float(np.median(walls)), "s", walls=walls, **cfg)
+    rec.add(f"captures_per_s[n={n}]", n / float(np.median(walls)), "1/s", **cfg)
+    rec.add(f"success_rate[n={n}]", float(res.success.mean()), "", **cfg)
+    rec.add(f"n_diverged[n={n}]", int((~res.ok).sum()), "", **cfg)
 
 
 @benchmark("kernel_parity", devices=("cuda",))

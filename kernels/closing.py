@@ -13,13 +13,13 @@ from .types import CLOSING_WINCH, N_ANCHORS, ModelData, WorldData
 
 
 @wp.func
-def segment_force(m: ModelData, wd: WorldData, w: int, s: int, xi: wp.vec3, vi: wp.vec3, xj: wp.vec3,
-                  vj: wp.vec3):
-    """Force on the anchor at xi from segment s whose other end is at xj (closing line + lock link)."""
+def segment_law(m: ModelData, s: int, rest: float, locked: int, lock_rest: float, xi: wp.vec3, vi: wp.vec3,
+                xj: wp.vec3, vj: wp.vec3):
+    """Force on the anchor at xi from segment s (natural length ``rest``, lock state ``locked`` with
+    lock link length ``lock_rest``) whose other end is at xj: closing line + lock link."""
     f = wp.vec3(0.0)
-    locked = wd.locked[w, s]
     if m.closing_law == CLOSING_WINCH:
-        f = link_force(xi, vi, xj, vj, wd.seg_rest[w, s], m.k_seg, m.seg_c[s])
+        f = link_force(xi, vi, xj, vj, rest, m.k_seg, m.seg_c[s])
         t = wp.length(f)
         if t > m.max_tension:
             f = f * (m.max_tension / t)
@@ -29,8 +29,15 @@ def segment_force(m: ModelData, wd: WorldData, w: int, s: int, xi: wp.vec3, vi: 
         if d > 1.0e-9:
             f = dx * (m.pull_force / d)
     if locked != 0:
-        f = f + link_force(xi, vi, xj, vj, wd.lock_rest[w, s], m.k_lock, m.lock_c[s])
+        f = f + link_force(xi, vi, xj, vj, lock_rest, m.k_lock, m.lock_c[s])
     return f
+
+
+@wp.func
+def segment_force(m: ModelData, wd: WorldData, w: int, s: int, xi: wp.vec3, vi: wp.vec3, xj: wp.vec3,
+                  vj: wp.vec3):
+    """``segment_law`` with segment s's state of world w."""
+    return segment_law(m, s, wd.seg_rest[w, s], wd.locked[w, s], wd.lock_rest[w, s], xi, vi, xj, vj)
 
 
 @wp.func
@@ -56,13 +63,26 @@ def start_closing(m: ModelData, wd: WorldData, w: int, x: wp.array2d(dtype=wp.ve
 
 
 @wp.func
+def segment_update(m: ModelData, rest0: float, locked: int, lock_rest: float, elapsed: float, d: float):
+    """One segment during closing, its ends d apart: reel in by elapsed * reel_speed; lock when closer
+    than lock_dist (sticky). Returns (rest, locked, lock_rest)."""
+    rest = wp.max(0.0, rest0 - m.reel_speed * elapsed)
+    lk = locked
+    lr = lock_rest
+    if locked == 0 and d < m.lock_dist:
+        lk = 1
+        lr = d
+    return rest, lk, lr
+
+
+@wp.func
 def update_closing(m: ModelData, wd: WorldData, w: int, elapsed: float, x: wp.array2d(dtype=wp.vec3)):
-    """During closing: reel the segments in by elapsed * reel_speed; lock pairs closer than lock_dist."""
+    """During closing: ``segment_update`` of every segment of world w."""
     for s in range(N_ANCHORS):
-        wd.seg_rest[w, s] = wp.max(0.0, wd.seg_rest0[w, s] - m.reel_speed * elapsed)
         a = m.anchor[s]
         b = m.anchor[(s + 1) % N_ANCHORS]
         d = wp.length(x[w, b] - x[w, a])
-        if wd.locked[w, s] == 0 and d < m.lock_dist:
-            wd.locked[w, s] = 1
-            wd.lock_rest[w, s] = d
+        rest, lk, lr = segment_update(m, wd.seg_rest0[w, s], wd.locked[w, s], wd.lock_rest[w, s], elapsed, d)
+        wd.seg_rest[w, s] = rest
+        wd.locked[w, s] = lk
+        wd.lock_rest[w, s] = lr

@@ -20,25 +20,37 @@ wp.set_module_options({"enable_backward": False})  # forward simulation only: fa
 
 
 @wp.func
-def local_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.vec3, vi: wp.vec3):
-    """The forces on node i that need no other node's state: tether, thrust, contact."""
+def local_force(m: ModelData, i: int, phase: int, xi: wp.vec3, vi: wp.vec3, thrust: wp.vec3,
+                center: wp.vec3, rot: wp.mat33, spin: wp.vec3):
+    """The forces on node i that need no other node's state: tether, thrust (``thrust``: the MU's
+    control vector), contact against the target at ``center`` with pose (rot, spin) (read only
+    inside the target's bounding sphere)."""
     f = wp.vec3(0.0)
     if i == m.tether_node:
         f = f + link_force(xi, vi, m.tether_anchor, wp.vec3(0.0), m.tether_rest, m.tether_k, m.tether_c)
     if i >= m.n_knots:
-        f = f + thrust_force(phase, wd.thrust[w, i - m.n_knots])
+        f = f + thrust_force(phase, thrust)
     if m.contact_on != 0:
         f = f + contact_force(xi, vi, m.radius[i], m.mass[i], m.friction[i], m.contact_c[i],
-                              wd.target_pos[w], wd.rot[w], wd.spin[w], m.cyl_radius, m.cyl_half,
+                              center, rot, spin, m.cyl_radius, m.cyl_half,
                               m.bound_radius, m.k_contact, m.friction_v, m.dt)
     return f
+
+
+@wp.func
+def mu_thrust(m: ModelData, wd: WorldData, w: int, i: int):
+    """The control vector of node i if it is an MU, else zero."""
+    t = wp.vec3(0.0)
+    if i >= m.n_knots:
+        t = wd.thrust[w, i - m.n_knots]
+    return t
 
 
 @wp.func
 def node_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.vec3, vi: wp.vec3,
                x: wp.array2d(dtype=wp.vec3), v: wp.array2d(dtype=wp.vec3)):
     """Total force on node i of world w at the current step (neighbours read from x, v)."""
-    f = local_force(m, wd, w, i, phase, xi, vi)
+    f = local_force(m, i, phase, xi, vi, mu_thrust(m, wd, w, i), wd.target_pos[w], wd.rot[w], wd.spin[w])
     for s in range(m.nbr.shape[1]):
         j = m.nbr[i, s]
         if j >= 0:
@@ -53,16 +65,16 @@ def node_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.v
 
 
 @wp.func
-def euler_update(m: ModelData, wd: WorldData, w: int, i: int, xi: wp.vec3, vi: wp.vec3, ci: wp.vec3,
-                 f: wp.vec3):
-    """Semi-implicit Euler with a Kahan-compensated position sum; flags a non-finite or too-fast node.
-    Returns (x', v', c')."""
+def euler_update(m: ModelData, i: int, xi: wp.vec3, vi: wp.vec3, ci: wp.vec3, f: wp.vec3):
+    """Semi-implicit Euler with a Kahan-compensated position sum. Returns (x', v', c', bad), bad = 1
+    for a non-finite or too-fast node."""
     vn = vi + f * (m.inv_mass[i] * m.dt)
     y = vn * m.dt - ci
     xn = xi + y
+    bad = int(0)  # noqa: UP018 (Warp: a dynamic variable)
     if not (wp.isfinite(xn) and wp.isfinite(vn)) or wp.length(vn) > m.max_speed:
-        wd.bad[w] = 1
-    return xn, vn, (xn - xi) - y
+        bad = 1
+    return xn, vn, (xn - xi) - y, bad
 
 
 @wp.func
@@ -81,7 +93,9 @@ def node_update(m: ModelData, wd: WorldData, w: int, i: int, s_in: State, s_out:
         s_out.xc[w, i] = ci
         return
     f = node_force(m, wd, w, i, phase, xi, vi, s_in.x, s_in.v)
-    xn, vn, cn = euler_update(m, wd, w, i, xi, vi, ci, f)
+    xn, vn, cn, bad = euler_update(m, i, xi, vi, ci, f)
+    if bad != 0:
+        wd.bad[w] = 1
     s_out.x[w, i] = xn
     s_out.v[w, i] = vn
     s_out.xc[w, i] = cn

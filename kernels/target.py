@@ -6,10 +6,18 @@ wp.set_module_options({"enable_backward": False})  # forward simulation only: fa
 
 
 @wp.func
-def euler_rate(w: wp.vec3d, inertia: wp.vec3d):
-    """Body angular acceleration of a torque-free body: I w' = -(w x I w), I = diag(inertia)."""
-    iw = wp.cw_mul(inertia, w)
-    return wp.cw_div(-wp.cross(w, iw), inertia)
+def euler_coefficients(inertia: wp.vec3d):
+    """The constants of Euler's equations for I = diag(inertia): w1' = a1 w2 w3, w2' = a2 w3 w1,
+    w3' = a3 w1 w2 with a1 = (I2 - I3) / I1, a2 = (I3 - I1) / I2, a3 = (I1 - I2) / I3."""
+    return wp.vec3d((inertia[1] - inertia[2]) / inertia[0], (inertia[2] - inertia[0]) / inertia[1],
+                    (inertia[0] - inertia[1]) / inertia[2])
+
+
+@wp.func
+def euler_rate(w: wp.vec3d, coef: wp.vec3d):
+    """Body angular acceleration of a torque-free body, I w' = -(w x I w), written with the
+    coefficients of ``euler_coefficients`` (no division in the step: float64 division is slow on GPUs)."""
+    return wp.vec3d(coef[0] * w[1] * w[2], coef[1] * w[2] * w[0], coef[2] * w[0] * w[1])
 
 
 @wp.func
@@ -19,23 +27,24 @@ def quat_rate(q: wp.quatd, w: wp.vec3d):
 
 
 @wp.func
-def rotation_step(q: wp.quatd, w: wp.vec3d, inertia: wp.vec3d, dt: wp.float64):
-    """One classic RK4 step of (q, w); q renormalised. Returns (q, w)."""
+def rotation_step(q: wp.quatd, w: wp.vec3d, coef: wp.vec3d, dt: wp.float64):
+    """One classic RK4 step of (q, w); q renormalised; ``coef`` from ``euler_coefficients``.
+    Returns (q, w)."""
     h = dt * wp.float64(0.5)
     k1q = quat_rate(q, w)
-    k1w = euler_rate(w, inertia)
+    k1w = euler_rate(w, coef)
     q2 = q + k1q * h
     w2 = w + k1w * h
     k2q = quat_rate(q2, w2)
-    k2w = euler_rate(w2, inertia)
+    k2w = euler_rate(w2, coef)
     q3 = q + k2q * h
     w3 = w + k2w * h
     k3q = quat_rate(q3, w3)
-    k3w = euler_rate(w3, inertia)
+    k3w = euler_rate(w3, coef)
     q4 = q + k3q * dt
     w4 = w + k3w * dt
     k4q = quat_rate(q4, w4)
-    k4w = euler_rate(w4, inertia)
+    k4w = euler_rate(w4, coef)
     s = dt / wp.float64(6.0)
     qn = q + (k1q + k2q * wp.float64(2.0) + k3q * wp.float64(2.0) + k4q) * s
     wn = w + (k1w + k2w * wp.float64(2.0) + k3w * wp.float64(2.0) + k4w) * s
@@ -67,7 +76,8 @@ def rotation_kernel(
     t = wp.tid()
     q = quat[t]
     w = omega[t]
+    coef = euler_coefficients(inertia)
     for _s in range(n_steps):
-        q, w = rotation_step(q, w, inertia, dt)
+        q, w = rotation_step(q, w, coef, dt)
     quat[t] = q
     omega[t] = w

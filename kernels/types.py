@@ -75,7 +75,7 @@ class ModelData:
     open_offset: float
     close_offset: float
     close_all: int
-    inertia: wp.vec3d
+    euler_coef: wp.vec3d  # target: the constants of Euler's equations (target.euler_coefficients)
     max_speed: float
     # recording: MU positions every rec_every steps (0 = off); knot snapshots at snap_step[k]
     rec_every: int

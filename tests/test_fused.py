@@ -52,3 +52,32 @@ def test_fused_needs_cpu_blocks_on_cpu():
             sim.batch(random_scenarios(1))
     finally:
         wp.config.enable_cpu_blocks = old
+
+
+def test_fused_diverged_world_is_flagged_and_isolated(cpu_blocks):
+    # A NaN velocity planted mid-flight: the fused kernel reads its divergence flag every
+    # BAD_EVERY steps (written at the half period), so the world must be frozen within
+    # 2 * BAD_EVERY steps, reported diverged, and its neighbours in the batch left bit-identical
+    # to the reference kernels.
+    from kernels.fused import BAD_EVERY
+
+    scen = random_scenarios(3, seed=4)
+    out = {}
+    for kind in ("reference", "fused"):
+        sim = warpnet.Simulator(warpnet.small().replace(integrator={"kernel": kind, "cpu_threads": 1}),
+                                device="cpu")
+        b = sim.batch(sim.scenarios(scen))
+        b.advance(10_001)
+        x, v = b.state()
+        v[1, 7] = np.nan
+        b.set_state(x, v)
+        while not b.done():
+            b.advance(1000)
+        out[kind] = (b.results(keep_final=True), b.world()["step"])
+    (ra, sa), (rb, sb) = out["reference"], out["fused"]
+    assert list(rb.ok) == [True, False, True] and list(ra.ok) == [True, False, True]
+    assert warpnet.status_names(rb.status[1]).endswith("diverged")
+    assert sa[1] == 10_002 and 10_002 <= sb[1] <= 10_001 + 2 * BAD_EVERY
+    for f in ("cqi", "t_open", "t_close", "t_end", "locked_pairs", "status", "steps"):
+        np.testing.assert_array_equal(getattr(ra, f)[[0, 2]], getattr(rb, f)[[0, 2]], err_msg=f)
+    np.testing.assert_array_equal(ra.final_positions[[0, 2]], rb.final_positions[[0, 2]])

@@ -309,7 +309,7 @@ class IntegratorConfig:
     """A node faster than this, m/s, marks its world diverged (explicit blow-up precedes NaN)."""
     steps_per_launch: int = 1000
     """Steps per CPU launch / per captured CUDA graph (even; 0.1 s at the default step)."""
-    max_batch: int = 16384
+    max_batch: int = 32768
     """Larger batches are run in consecutive chunks of this many worlds."""
     cpu_threads: int = 0
     """CPU worker threads launching independent chunks of worlds; 0 = one per core."""

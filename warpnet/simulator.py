@@ -155,7 +155,8 @@ class Simulator:
         wp.load_module(_integrate, device=self.device)
         kind = self.cfg.integrator.kernel
         if kind == "fused":
-            k = _fused.fused_kernel(self.model.n_nodes)
+            m = self._device_model(0, np.zeros(0, np.int32))
+            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]))
             wp.load_module(k.module, device=self.device)
         return time.perf_counter() - t0
 
@@ -210,7 +211,8 @@ class Simulator:
         m.open_offset = ms.open_offset
         m.close_offset = ms.close_offset
         m.close_all = int(ms.close_trigger == "all")
-        m.inertia = wp.vec3d(*tg.inertia)
+        i1, i2, i3 = tg.inertia
+        m.euler_coef = wp.vec3d((i2 - i3) / i1, (i3 - i1) / i2, (i1 - i2) / i3)  # target.euler_coefficients
         m.max_speed = cfg.integrator.max_speed
         m.rec_every = rec_every
         m.snap_step = wp.array(snap_steps if snap_steps.size else np.array([-1], np.int32), dtype=wp.int32,
