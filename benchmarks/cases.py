@@ -38,10 +38,11 @@ def compile_time(rec, device, repeats, quick):
     wp.init()
     cache = wp.config.kernel_cache_dir
     for kernel in ("reference", "fused"):
-        code = ("import time, warp as wp; wp.config.log_level = wp.LOG_WARNING; wp.config.enable_cpu_blocks = True;"
-                "import warpnet; cfg = warpnet.reference().replace(integrator={'kernel': %r});"
-                "s = warpnet.Simulator(cfg, device=%r); t = time.perf_counter(); s.warmup();"
-                "print(time.perf_counter() - t)") % (kernel, device)
+        code = ("import time, warp as wp; wp.config.log_level = wp.LOG_WARNING;"
+                "wp.config.enable_cpu_blocks = True; import warpnet;"
+                f"cfg = warpnet.reference().replace(integrator={{'kernel': {kernel!r}}});"
+                f"s = warpnet.Simulator(cfg, device={device!r}); t = time.perf_counter(); s.warmup();"
+                "print(time.perf_counter() - t)")
         mod = "integrate" if kernel == "reference" else "rollout_fused"
         cold = not any(mod in e for e in os.listdir(cache)) if cache and os.path.isdir(cache) else True
         for label in ("cold" if cold else "first", "cached"):
@@ -166,7 +167,6 @@ def convergence(rec, device, repeats, quick):
 def saltelli_fixed(rec, device, repeats, quick):
     """The paper's Fixed-Control Sobol study (M = 500: 2,500 runs) end to end: design, rollouts, indices."""
     import uq
-    import warpnet
 
     M = 2 if quick else (500 if device != "cpu" else 20)
     sim = _sim(device)
@@ -200,15 +200,16 @@ def saltelli_all(rec, device, repeats, quick):
     rec.add(f"wall_s[M={M}]", wall, "s", runs=n_runs, device=sim.device, kernel=sim.cfg.integrator.kernel,
             timings=st.timings)
     for name, oi in st.result.outputs.items():
-        rec.add(f"{name}_ST_jansen", dict(zip(warpnet.NAMES, (float(v) for v in oi.total["jansen"]))), "")
-        rec.add(f"{name}_S_saltelli2010", dict(zip(warpnet.NAMES, (float(v) for v in oi.first["saltelli2010"]))),
-                "")
+        for label, vals in (("ST_jansen", oi.total["jansen"]), ("S_saltelli2010", oi.first["saltelli2010"])):
+            rec.add(f"{name}_{label}", {k: float(v) for k, v in zip(warpnet.NAMES, vals, strict=True)}, "")
 
 
 @benchmark("ppo_batch")
 def ppo_batch(rec, device, repeats, quick):
-    """One PPO update's worth of captures: 2,048 one-decision episodes (stable-baselines3's default
-    rollout buffer, n_steps = 2048) with random targets and random controls, at full physics."""
+    """One PPO update's worth of captures (2,048 one-decision episodes), random targets and controls.
+
+    2,048 is stable-baselines3's default rollout buffer (n_steps = 2048); full physics. The PPO
+    gradient step itself is not included (the policy is a small MLP)."""
     import warpnet
 
     n = 16 if quick or device == "cpu" else int(os.environ.get("PPO_BATCH", "2048"))
