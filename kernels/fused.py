@@ -145,8 +145,6 @@ def fused_kernel(n_nodes: int, degree: int):
         # target attitude at t_n (the attitude lanes advance it one step ahead of the nodes)
         q = wd.quat[w]
         om = wd.omega[w]
-        rot_used = wd.rot[w]
-        spin_used = wd.spin[w]
         rot, spin = pose_f32(q, om)
         row = vec6()
         if own:
@@ -229,14 +227,12 @@ def fused_kernel(n_nodes: int, degree: int):
                     wd.bad[w] = 1
                 row = vec6(xn[0], xn[1], xn[2], vn[0], vn[1], vn[2])
             elif att:
-                rot_used = rot
-                spin_used = spin
                 q, om = rotation_step(q, om, m.euler_coef, m.dt64)
-                rot, spin = pose_f32(q, om)
+                pr, ps = pose_f32(q, om)
                 if j == att0:
-                    row = vec6(rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2])
+                    row = vec6(pr[0, 0], pr[0, 1], pr[0, 2], pr[1, 0], pr[1, 1], pr[1, 2])
                 else:
-                    row = vec6(rot[2, 0], rot[2, 1], rot[2, 2], spin[0], spin[1], spin[2])
+                    row = vec6(pr[2, 0], pr[2, 1], pr[2, 2], ps[0], ps[1], ps[2])
             wp.tile_scatter_masked(tile, 1 - b, dst, row, own or att)
             xj = xn
             vj = vn
@@ -257,10 +253,9 @@ def fused_kernel(n_nodes: int, degree: int):
             wd.locked[w, sn] = lkn
             wd.lock_rest[w, sn] = lrn
         if j == att0:
+            # wd.rot / wd.spin (the reference path's per-step pose) are not maintained here
             wd.quat[w] = q
             wd.omega[w] = om
-            wd.rot[w] = rot_used
-            wd.spin[w] = spin_used
         if j == 0:
             wd.step[w] = step
             wd.phase[w] = phase
