@@ -12,5 +12,6 @@ timeout 120 $B -k kernel_parity --out "$OUT/parity.json" 2>&1 | q | tail -14
 for K in reference fused; do
   WARPNET_KERNEL=$K timeout 90 $B -k steps_reference --repeats 3 --out "$OUT/steps_$K.json" 2>&1 | q | tail -5
 done
+WARPNET_KERNEL=fused WARPNET_FUSED_REGS=112 timeout 90 $B -k steps_reference --repeats 3 --out "$OUT/steps_fused_r112.json" 2>&1 | q | tail -5
 WARPNET_KERNEL=fused BENCH_SIZES=2500 timeout 100 $B -k rollout_reference --repeats 2 --out "$OUT/rollout_fused.json" 2>&1 | q | tail -8
 WARPNET_KERNEL=fused timeout 80 $B -k saltelli_fixed --out "$OUT/saltelli_fused.json" 2>&1 | q | tail -6

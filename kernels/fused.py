@@ -32,6 +32,7 @@ order, so every world that does not diverge agrees with the reference kernels bi
 from __future__ import annotations
 
 import functools
+import os
 
 import warp as wp
 
@@ -54,6 +55,8 @@ from .types import (
 vec6 = wp.types.vector(length=6, dtype=float)
 
 BAD_EVERY = 8  # steps between two reads of a world's divergence flag
+# registers per thread on CUDA (0: launch bounds); WARPNET_FUSED_REGS overrides it (tuning runs)
+MAX_REGISTERS = int(os.environ.get("WARPNET_FUSED_REGS", "0"))
 
 
 @wp.func
@@ -67,17 +70,19 @@ def _v(p: vec6):
 
 
 @functools.cache
-def fused_kernel(n_nodes: int, degree: int):
+def fused_kernel(n_nodes: int, degree: int, max_registers: int = 0):
     """The fused rollout kernel for nets of ``n_nodes`` nodes with at most ``degree`` links per node
-    (both compile-time: the tile size and the unrolled link loop)."""
+    (both compile-time: the tile size and the unrolled link loop). ``max_registers`` > 0 caps the
+    registers per thread (CUDA ``__maxnreg__``); 0 uses ``__launch_bounds__(block, 1)``."""
     threads = block_dim(n_nodes)
+    opts = {"cuda_max_registers": max_registers} if max_registers else {"launch_bounds": (threads, 1)}
     att0 = threads - 32  # the attitude lanes: the first two of the last warp, which owns no node
     rot_row = n_nodes  # tile rows n_nodes and n_nodes + 1: rotation rows 0-1, rotation row 2 + spin
     rows = n_nodes + 2
     ivec = wp.types.vector(length=degree, dtype=wp.int32)
     fvec = wp.types.vector(length=degree, dtype=float)
 
-    @wp.kernel(module="unique", launch_bounds=(threads, 1), enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, **opts)
     def rollout_fused(m: ModelData, wd: WorldData, s: State, n_steps: int):
         w, j = wp.tid()
         own = j < n_nodes
@@ -274,7 +279,7 @@ def block_dim(n_nodes: int) -> int:
 
 def launch_fused(m, wd, s, nworld: int, n_nodes: int, n_steps: int, device):
     """n_steps of every world in one launch (one block per world)."""
-    kernel = fused_kernel(n_nodes, int(m.nbr.shape[1]))
+    kernel = fused_kernel(n_nodes, int(m.nbr.shape[1]), MAX_REGISTERS)
     wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, n_steps], block_dim=block_dim(n_nodes),
                     device=device)
 

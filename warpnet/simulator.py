@@ -156,7 +156,7 @@ class Simulator:
         kind = self.cfg.integrator.kernel
         if kind == "fused":
             m = self._device_model(0, np.zeros(0, np.int32))
-            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]))
+            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), _fused.MAX_REGISTERS)
             wp.load_module(k.module, device=self.device)
         return time.perf_counter() - t0
 
