@@ -1,21 +1,21 @@
 """Fused stepping: one world per thread block, its state on chip, many steps per launch, one barrier
-per step.
+per step and node row.
 
 The reference path (``integrate``) reads and writes every node's position and velocity in global
 memory twice per step (double buffer) and needs two launches per step; its world update (phase
 machine, closing ring, target attitude) runs on one thread per world. Here:
 
-- thread j owns node j: its (x, v, Kahan compensation), its links (neighbour indices, rest lengths,
-  stiffness, damping) and its constants live in registers for the whole launch;
+- thread t owns nodes t, t + tn, ... (``npt`` nodes per thread, tn threads): their (x, v, Kahan
+  compensation) live in registers for the whole launch;
 - the block shares one double-buffered shared-memory tile of packed (x, v) rows, written once per
-  step by ``tile_scatter_masked``, whose barrier is the only one of the step;
+  step by ``tile_scatter_masked`` (one call, hence one barrier, per node of a thread);
 - the world's phase machine (``triggers.phase_logic``) runs redundantly in every thread on the MU
   rows of the tile: every thread reaches the same decision, so no broadcast is needed;
-- each anchor thread keeps the state of its two closing segments (``closing.segment_update``) in
+- each anchor's thread keeps the state of its two closing segments (``closing.segment_update``) in
   registers, computed redundantly by both ends of a segment from the same tile rows;
-- the target attitude (float64 RK4, ``target.rotation_step``) runs one step ahead on the first two
-  lanes of an extra warp, overlapping the node update, and reaches the nodes through two extra rows
-  of the tile (rotation rows and spin);
+- the target attitude does not depend on the net: ``attitude_ahead`` computes the launch's poses
+  (the same float64 RK4 and float32 pose as the reference path) before the launch, and two lanes of
+  an extra warp copy each step's pose into two extra tile rows one step ahead;
 - a diverged node (non-finite or too fast) keeps its flag in a register and publishes it to global
   memory (``wd.bad``) at steps n = BAD_EVERY/2 (mod BAD_EVERY); every thread reads the flag at steps
   n = 0 (mod BAD_EVERY) and at the start of a launch. Reads and writes are then always separated by
@@ -26,7 +26,7 @@ machine, closing ring, target attitude) runs on one thread per world. Here:
 The physics is the same functions as ``integrate`` and ``triggers`` (``local_force``, ``link_force``,
 ``segment_law``, ``segment_update``, ``phase_logic``, ``euler_update``, ``rotation_step``) in the same
 order, so every world that does not diverge agrees with the reference kernels bit for bit
-(tests/test_fused.py).
+(tests/test_fused.py on the CPU; ``python -m benchmarks -k kernel_parity`` on a GPU).
 """
 
 from __future__ import annotations
@@ -57,6 +57,8 @@ vec6 = wp.types.vector(length=6, dtype=float)
 BAD_EVERY = 8  # steps between two reads of a world's divergence flag
 # registers per thread on CUDA (0: launch bounds); WARPNET_FUSED_REGS overrides it (tuning runs)
 MAX_REGISTERS = int(os.environ.get("WARPNET_FUSED_REGS", "0"))
+# nodes per thread on CUDA (the CPU runs 1); WARPNET_FUSED_NPT overrides it (tuning runs)
+NODES_PER_THREAD = int(os.environ.get("WARPNET_FUSED_NPT", "2"))
 
 
 @wp.func
@@ -69,59 +71,86 @@ def _v(p: vec6):
     return wp.vec3(p[3], p[4], p[5])
 
 
+@wp.struct
+class Attitude:
+    """The target attitude of the next launch, computed ahead by ``attitude_ahead`` (leading axis
+    nworld, then the launch's steps 0..K): the pose rows the node update reads (rotation rows 0-1;
+    rotation row 2 + spin) and the float64 state (q, w) at each step."""
+
+    pose: wp.array3d(dtype=vec6)
+    quat: wp.array2d(dtype=wp.quatd)
+    omega: wp.array2d(dtype=wp.vec3d)
+
+
+@wp.kernel(enable_backward=False)
+def attitude_ahead(m: ModelData, wd: WorldData, att: Attitude, n_steps: int):
+    """The target attitude of world w for its next n_steps steps: exactly the sequence of poses and
+    RK4 states that ``triggers.world_update`` produces step by step on the reference path."""
+    w = wp.tid()
+    if wd.phase[w] >= PHASE_DONE:
+        return
+    q = wd.quat[w]
+    om = wd.omega[w]
+    for k in range(n_steps + 1):
+        rot, spin = pose_f32(q, om)
+        att.pose[w, k, 0] = vec6(rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2])
+        att.pose[w, k, 1] = vec6(rot[2, 0], rot[2, 1], rot[2, 2], spin[0], spin[1], spin[2])
+        att.quat[w, k] = q
+        att.omega[w, k] = om
+        if k < n_steps:
+            q, om = rotation_step(q, om, m.euler_coef, m.dt64)
+
+
 @functools.cache
-def fused_kernel(n_nodes: int, degree: int, max_registers: int = 0):
-    """The fused rollout kernel for nets of ``n_nodes`` nodes with at most ``degree`` links per node
-    (both compile-time: the tile size and the unrolled link loop). ``max_registers`` > 0 caps the
-    registers per thread (CUDA ``__maxnreg__``); 0 uses ``__launch_bounds__(block, 1)``."""
-    threads = block_dim(n_nodes)
+def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0):
+    """The fused rollout kernel for nets of ``n_nodes`` nodes with at most ``degree`` links per node,
+    ``npt`` nodes per thread (all compile-time: the tile size and the unrolled loops).
+    ``max_registers`` > 0 caps the registers per thread (CUDA ``__maxnreg__``); 0 uses
+    ``__launch_bounds__(block, 1)``."""
+    tn = node_threads(n_nodes, npt)  # thread t owns nodes t, t + tn, ..., t + (npt - 1) tn
+    threads = tn + 32
     opts = {"cuda_max_registers": max_registers} if max_registers else {"launch_bounds": (threads, 1)}
-    att0 = threads - 32  # the attitude lanes: the first two of the last warp, which owns no node
-    rot_row = n_nodes  # tile rows n_nodes and n_nodes + 1: rotation rows 0-1, rotation row 2 + spin
-    rows = n_nodes + 2
-    ivec = wp.types.vector(length=degree, dtype=wp.int32)
-    fvec = wp.types.vector(length=degree, dtype=float)
+    att0 = tn  # the attitude lanes: the first two of the last warp, which owns no node
+    rot_row = npt * tn  # tile rows rot_row, rot_row + 1: rotation rows 0-1, rotation row 2 + spin
+    rows = rot_row + 2
+    mat = wp.types.matrix(shape=(npt, 3), dtype=float)
 
     @wp.kernel(module="unique", enable_backward=False, **opts)
-    def rollout_fused(m: ModelData, wd: WorldData, s: State, n_steps: int):
-        w, j = wp.tid()
-        own = j < n_nodes
-        att = j >= att0 and j < att0 + 2
-        i = wp.min(j, n_nodes - 1)  # a valid node index for the loads of non-owning lanes
+    def rollout_fused(m: ModelData, wd: WorldData, s: State, att: Attitude, n_steps: int):
+        w, t = wp.tid()
+        is_att = t >= att0 and t < att0 + 2
         # the world's phase machine (every thread holds a copy)
         phase = wd.phase[w]
         if phase == PHASE_DONE:
             # a DONE world (reference-path handoff): its state is final in this buffer
-            if j == 0:
+            if t == 0:
                 wd.phase[w] = PHASE_FROZEN
             return
         if phase == PHASE_FROZEN:
             return
-        step = wd.step[w]
+        step0 = wd.step[w]
+        step = step0
         status = wd.status[w]
         open_step = wd.open_step[w]
         close_step = wd.close_step[w]
         end_step = wd.end_step[w]
         center = wd.target_pos[w]
-        # this node: state, links and constants
-        xj = s.x[w, i]
-        vj = s.v[w, i]
-        cj = s.xc[w, i]
-        nb = ivec()
-        rest = fvec()
-        kl = fvec()
-        cl = fvec()
-        for k in range(degree):
-            nb[k] = m.nbr[i, k]
-            rest[k] = m.nbr_rest[i, k]
-            kl[k] = m.nbr_k[i, k]
-            cl[k] = m.nbr_c[i, k]
-        thrust = mu_thrust(m, wd, w, i)
-        is_mu = own and j >= m.n_knots
-        # closing ring: an anchor holds its previous segment (sp) and its own (sn = slot)
+        # this thread's nodes (registers) and its anchor, if it owns one (at most one: see node_threads)
+        X = mat()
+        V = mat()
+        C = mat()
         slot = int(-1)  # noqa: UP018 (Warp: a dynamic variable)
-        if own:
-            slot = m.anchor_slot[i]
+        ra = int(-1)  # noqa: UP018
+        for r in range(npt):
+            j = t + r * tn
+            if j < n_nodes:
+                X[r] = s.x[w, j]
+                V[r] = s.v[w, j]
+                C[r] = s.xc[w, j]
+                if m.anchor_slot[j] >= 0:
+                    slot = m.anchor_slot[j]
+                    ra = r
+        # closing ring: the anchor holds its previous segment (sp) and its own (sn = slot)
         sp = int(0)  # noqa: UP018
         sn = int(0)  # noqa: UP018
         ap = int(0)  # noqa: UP018
@@ -147,24 +176,20 @@ def fused_kernel(n_nodes: int, degree: int, max_registers: int = 0):
             lkn = wd.locked[w, sn]
             lrp = wd.lock_rest[w, sp]
             lrn = wd.lock_rest[w, sn]
-        # target attitude at t_n (the attitude lanes advance it one step ahead of the nodes)
-        q = wd.quat[w]
-        om = wd.omega[w]
-        rot, spin = pose_f32(q, om)
-        row = vec6()
-        if own:
-            row = vec6(xj[0], xj[1], xj[2], vj[0], vj[1], vj[2])
-        elif j == att0:
-            row = vec6(rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2])
-        elif j == att0 + 1:
-            row = vec6(rot[2, 0], rot[2, 1], rot[2, 2], spin[0], spin[1], spin[2])
         tile = wp.tile_zeros(shape=(2, rows), dtype=vec6, storage="shared")
-        dst = j
-        if att:
-            dst = rot_row + j - att0
         my_bad = int(0)  # noqa: UP018
-        flagged = wd.bad[w]  # from earlier launches: read before the barrier below, so before any write
-        wp.tile_scatter_masked(tile, 0, dst, row, own or att)
+        flagged = wd.bad[w]  # from earlier launches: read before the barriers below, so before any write
+        arow = vec6()
+        if is_att:
+            arow = att.pose[w, 0, t - att0]
+        for r in range(npt):
+            j = t + r * tn
+            row = vec6(X[r, 0], X[r, 1], X[r, 2], V[r, 0], V[r, 1], V[r, 2])
+            dst = j
+            if is_att:
+                row = arow
+                dst = rot_row + t - att0
+            wp.tile_scatter_masked(tile, 0, dst, row, j < n_nodes or (is_att and r == 0))
         for k in range(n_steps):
             b = k % 2
             if k > 0 and step % BAD_EVERY == 0:
@@ -173,16 +198,20 @@ def fused_kernel(n_nodes: int, degree: int, max_registers: int = 0):
                 status = status | STATUS_DIVERGED
                 phase = PHASE_DONE
                 break
+            if is_att:
+                arow = att.pose[w, k + 1, t - att0]  # used at the end of the step: latency hidden
             # recordings at t_n
-            if m.rec_every > 0 and is_mu:
-                if step % m.rec_every == 0:
-                    frame = step / m.rec_every
-                    if frame < wd.mu_rec.shape[1]:
-                        wd.mu_rec[w, frame, j - m.n_knots] = xj
-            if own:
-                for ks in range(m.snap_step.shape[0]):
-                    if m.snap_step[ks] == step:
-                        wd.snap[w, ks, j] = xj
+            for r in range(npt):
+                j = t + r * tn
+                if j < n_nodes:
+                    if m.rec_every > 0 and j >= m.n_knots:
+                        if step % m.rec_every == 0:
+                            frame = step / m.rec_every
+                            if frame < wd.mu_rec.shape[1]:
+                                wd.mu_rec[w, frame, j - m.n_knots] = X[r]
+                    for ks in range(m.snap_step.shape[0]):
+                        if m.snap_step[ks] == step:
+                            wd.snap[w, ks, j] = X[r]
             # the phase machine on the MU rows
             nk = m.n_knots
             zc, zmax = mu_planes(tile[b, nk][2], tile[b, nk + 1][2], tile[b, nk + 2][2], tile[b, nk + 3][2])
@@ -190,78 +219,86 @@ def fused_kernel(n_nodes: int, degree: int, max_registers: int = 0):
                 m, step, phase, status, open_step, close_step, end_step, center[2], zc, zmax)
             if event == EVENT_END:
                 break
-            # the anchors' two segments
-            pp = vec6()
-            pn = vec6()
-            if slot >= 0 and phase == PHASE_CLOSING:
-                pp = tile[b, ap]
-                pn = tile[b, an]
-                dp = wp.length(xj - _x(pp))
-                dn = wp.length(_x(pn) - xj)
-                if event == EVENT_CLOSE:
-                    r0p = dp
-                    r0n = dn
-                elapsed = float(step - close_step) * m.dt
-                rp, lkp, lrp = segment_update(m, r0p, lkp, lrp, elapsed, dp)
-                rn, lkn, lrn = segment_update(m, r0n, lkn, lrn, elapsed, dn)
-            # this node's step
-            xn = xj
-            vn = vj
-            cn = cj
-            if own:
-                rot_n = wp.mat33(0.0)
-                spin_n = wp.vec3(0.0)
-                r = xj - center
-                if wp.dot(r, r) < m.bound_radius * m.bound_radius:
-                    ra = tile[b, rot_row]
-                    rb = tile[b, rot_row + 1]
-                    rot_n = wp.mat33(ra[0], ra[1], ra[2], ra[3], ra[4], ra[5], rb[0], rb[1], rb[2])
-                    spin_n = wp.vec3(rb[3], rb[4], rb[5])
-                f = local_force(m, j, phase, xj, vj, thrust, center, rot_n, spin_n)
-                for k2 in range(degree):
-                    if nb[k2] >= 0:
-                        p = tile[b, nb[k2]]
-                        f = f + link_force(xj, vj, _x(p), _v(p), rest[k2], kl[k2], cl[k2])
-                if slot >= 0 and phase == PHASE_CLOSING:
-                    # summed as in closing.closing_force, so that the rounding is the same
-                    fp = segment_law(m, sp, rp, lkp, lrp, xj, vj, _x(pp), _v(pp))
-                    f = f + (fp + segment_law(m, sn, rn, lkn, lrn, xj, vj, _x(pn), _v(pn)))
-                xn, vn, cn, bad = euler_update(m, j, xj, vj, cj, f)
-                my_bad = my_bad | bad
-                if my_bad != 0 and step % BAD_EVERY == BAD_EVERY // 2:
-                    wd.bad[w] = 1
-                row = vec6(xn[0], xn[1], xn[2], vn[0], vn[1], vn[2])
-            elif att:
-                q, om = rotation_step(q, om, m.euler_coef, m.dt64)
-                pr, ps = pose_f32(q, om)
-                if j == att0:
-                    row = vec6(pr[0, 0], pr[0, 1], pr[0, 2], pr[1, 0], pr[1, 1], pr[1, 2])
-                else:
-                    row = vec6(pr[2, 0], pr[2, 1], pr[2, 2], ps[0], ps[1], ps[2])
-            wp.tile_scatter_masked(tile, 1 - b, dst, row, own or att)
-            xj = xn
-            vj = vn
-            cj = cn
+            closing = slot >= 0 and phase == PHASE_CLOSING
+            # this thread's nodes
+            XN = X
+            VN = V
+            CN = C
+            for r in range(npt):
+                j = t + r * tn
+                if j < n_nodes:
+                    xj = X[r]
+                    vj = V[r]
+                    rot_n = wp.mat33(0.0)
+                    spin_n = wp.vec3(0.0)
+                    d = xj - center
+                    if wp.dot(d, d) < m.bound_radius * m.bound_radius:
+                        pa = tile[b, rot_row]
+                        pb = tile[b, rot_row + 1]
+                        rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
+                        spin_n = wp.vec3(pb[3], pb[4], pb[5])
+                    f = local_force(m, j, phase, xj, vj, mu_thrust(m, wd, w, j), center, rot_n, spin_n)
+                    for k2 in range(degree):
+                        nbi = m.nbr[j, k2]
+                        if nbi >= 0:
+                            p = tile[b, nbi]
+                            f = f + link_force(xj, vj, _x(p), _v(p), m.nbr_rest[j, k2], m.nbr_k[j, k2],
+                                               m.nbr_c[j, k2])
+                    if closing and r == ra:
+                        pp = tile[b, ap]
+                        pn = tile[b, an]
+                        dp = wp.length(xj - _x(pp))
+                        dn = wp.length(_x(pn) - xj)
+                        if event == EVENT_CLOSE:
+                            r0p = dp
+                            r0n = dn
+                        elapsed = float(step - close_step) * m.dt
+                        rp, lkp, lrp = segment_update(m, r0p, lkp, lrp, elapsed, dp)
+                        rn, lkn, lrn = segment_update(m, r0n, lkn, lrn, elapsed, dn)
+                        # summed as in closing.closing_force, so that the rounding is the same
+                        fp = segment_law(m, sp, rp, lkp, lrp, xj, vj, _x(pp), _v(pp))
+                        f = f + (fp + segment_law(m, sn, rn, lkn, lrn, xj, vj, _x(pn), _v(pn)))
+                    xn, vn, cn, bad = euler_update(m, j, xj, vj, C[r], f)
+                    XN[r] = xn
+                    VN[r] = vn
+                    CN[r] = cn
+                    my_bad = my_bad | bad
+            if my_bad != 0 and step % BAD_EVERY == BAD_EVERY // 2:
+                wd.bad[w] = 1
+            for r in range(npt):
+                j = t + r * tn
+                row = vec6(XN[r, 0], XN[r, 1], XN[r, 2], VN[r, 0], VN[r, 1], VN[r, 2])
+                dst = j
+                if is_att:
+                    row = arow
+                    dst = rot_row + t - att0
+                wp.tile_scatter_masked(tile, 1 - b, dst, row, j < n_nodes or (is_att and r == 0))
+            X = XN
+            V = VN
+            C = CN
             step = step + 1
         # write back: a DONE world's registers hold its final state, so it ends FROZEN
         if phase == PHASE_DONE:
             phase = PHASE_FROZEN
-        if own:
-            s.x[w, j] = xj
-            s.v[w, j] = vj
-            s.xc[w, j] = cj
-            if my_bad != 0:
-                wd.bad[w] = 1
+        for r in range(npt):
+            j = t + r * tn
+            if j < n_nodes:
+                s.x[w, j] = X[r]
+                s.v[w, j] = V[r]
+                s.xc[w, j] = C[r]
+        if my_bad != 0:
+            wd.bad[w] = 1
         if slot >= 0:
             wd.seg_rest0[w, sn] = r0n
             wd.seg_rest[w, sn] = rn
             wd.locked[w, sn] = lkn
             wd.lock_rest[w, sn] = lrn
-        if j == att0:
-            # wd.rot / wd.spin (the reference path's per-step pose) are not maintained here
-            wd.quat[w] = q
-            wd.omega[w] = om
-        if j == 0:
+        if t == att0:
+            # the attitude at the step reached (wd.rot / wd.spin, the reference path's per-step
+            # pose, are not maintained here)
+            wd.quat[w] = att.quat[w, step - step0]
+            wd.omega[w] = att.omega[w, step - step0]
+        if t == 0:
             wd.step[w] = step
             wd.phase[w] = phase
             wd.status[w] = status
@@ -272,16 +309,40 @@ def fused_kernel(n_nodes: int, degree: int, max_registers: int = 0):
     return rollout_fused
 
 
-def block_dim(n_nodes: int) -> int:
-    """Threads per block: the node count rounded up to whole warps, plus one warp for the attitude."""
-    return 32 * ((n_nodes + 31) // 32) + 32
+def node_threads(n_nodes: int, npt: int) -> int:
+    """Threads that own nodes (whole warps) for ``npt`` nodes per thread."""
+    return 32 * ((n_nodes + 32 * npt - 1) // (32 * npt))
 
 
-def launch_fused(m, wd, s, nworld: int, n_nodes: int, n_steps: int, device):
-    """n_steps of every world in one launch (one block per world)."""
-    kernel = fused_kernel(n_nodes, int(m.nbr.shape[1]), MAX_REGISTERS)
-    wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, n_steps], block_dim=block_dim(n_nodes),
+def anchors_fit(anchor_nodes, n_nodes: int, npt: int) -> bool:
+    """Whether no thread would own two closing anchors (each thread keeps one anchor's segments)."""
+    tn = node_threads(n_nodes, npt)
+    owners = [int(a) % tn for a in anchor_nodes]
+    return len(set(owners)) == len(owners)
+
+
+def block_dim(n_nodes: int, npt: int = 1) -> int:
+    """Threads per block: the node-owning warps plus one warp for the attitude."""
+    return node_threads(n_nodes, npt) + 32
+
+
+def attitude_buffers(nworld: int, n_steps: int, device) -> Attitude:
+    """Room for ``n_steps`` steps of target attitude ahead (``attitude_ahead``)."""
+    a = Attitude()
+    a.pose = wp.zeros((nworld, n_steps + 1, 2), dtype=vec6, device=device)
+    a.quat = wp.zeros((nworld, n_steps + 1), dtype=wp.quatd, device=device)
+    a.omega = wp.zeros((nworld, n_steps + 1), dtype=wp.vec3d, device=device)
+    return a
+
+
+def launch_fused(m, wd, s, att: Attitude, nworld: int, n_nodes: int, n_steps: int, npt: int, device):
+    """n_steps (at most the attitude buffers' length) of every world: the attitude ahead, then one
+    fused launch (one block per world)."""
+    wp.launch(attitude_ahead, dim=nworld, inputs=[m, wd, att, n_steps], device=device, block_dim=1)
+    kernel = fused_kernel(n_nodes, int(m.nbr.shape[1]), npt, MAX_REGISTERS)
+    wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, att, n_steps], block_dim=block_dim(n_nodes, npt),
                     device=device)
 
 
-__all__ = ["fused_kernel", "launch_fused", "block_dim", "BAD_EVERY"]
+__all__ = ["fused_kernel", "launch_fused", "block_dim", "node_threads", "anchors_fit", "attitude_buffers",
+           "Attitude", "BAD_EVERY", "MAX_REGISTERS", "NODES_PER_THREAD"]

@@ -16,13 +16,16 @@ def cpu_blocks():
     wp.config.enable_cpu_blocks = old
 
 
-def test_fused_kernel_reproduces_reference_kernels(cpu_blocks):
+@pytest.mark.parametrize("npt", [1, 2, 3])
+def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt):
     # Same physics functions in the same order: every result, recording and the final state must
     # agree bit for bit. A shortened timeline keeps it fast while covering every phase.
     # planes moved up to z = -4 m (open) and -5 m (close) for Z_D = -40 m, so that the short timeline
     # crosses both
+    # an 11 x 11 net: several nodes per thread fit it with no two closing anchors in one thread
     base = warpnet.small().replace(mission={"t_on": 2.0, "close_timeout": 1.0, "capture_duration": 1.5,
-                                            "open_offset": 36.0, "close_offset": -35.0})
+                                            "open_offset": 36.0, "close_offset": -35.0},
+                                   net={"n_side": 11, "side_length": 10.0})
     scen = random_scenarios(3, seed=5)
     scen[:, 2] = -40.0
     # world 0 never reaches its close plane (-25 m): closed by timeout, its t_end is the step budget's
@@ -30,8 +33,10 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks):
     scen[0, 2] = -60.0
     out = {}
     for kind in ("reference", "fused"):
-        sim = warpnet.Simulator(base.replace(integrator={"kernel": kind, "cpu_threads": 1,
-                                                         "steps_per_launch": 500}), device="cpu")
+        integ = {"kernel": kind, "cpu_threads": 1, "nodes_per_thread": npt, "steps_per_launch": 500}
+        sim = warpnet.Simulator(base.replace(integrator=integ), device="cpu")
+        if kind == "fused":
+            assert sim._nodes_per_thread() == npt  # no two anchors share a thread on this net
         out[kind] = sim.run(scen, keep_final=True, record_mu=True, snapshot_times=[1.0, 3.0])
     a, b = out["reference"], out["fused"]
     assert a.ok.all() and (a.t_close < 3.0 + 1e-9).all()

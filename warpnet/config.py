@@ -318,6 +318,9 @@ class IntegratorConfig:
     step; on the CPU one thread per world), 'fused' (one block per world, state in shared memory,
     one launch per steps_per_launch; CUDA, or the CPU with warp.config.enable_cpu_blocks; measured
     slower on an H100 so far, see benchmarks/NOTES.md), or 'auto' (= 'reference')."""
+    nodes_per_thread: int = 0
+    """Fused kernel: nodes per thread (1-4); 0 = automatic (benchmarks/NOTES.md on CUDA, 1 on the CPU).
+    Falls back to 1 where two closing anchors would share a thread."""
 
     def __post_init__(self):
         _positive("integrator.dt", self.dt)
@@ -332,6 +335,8 @@ class IntegratorConfig:
                self.cpu_threads, "an integer >= 0")
         _check(self.kernel in ("auto", "reference", "fused"), "integrator.kernel", self.kernel,
                "'auto', 'reference' or 'fused'")
+        _check(isinstance(self.nodes_per_thread, int) and 0 <= self.nodes_per_thread <= 4,
+               "integrator.nodes_per_thread", self.nodes_per_thread, "an integer in 0..4")
 
 
 @dataclass(frozen=True, kw_only=True)

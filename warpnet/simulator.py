@@ -156,11 +156,22 @@ class Simulator:
         kind = self.cfg.integrator.kernel
         if kind == "fused":
             m = self._device_model(0, np.zeros(0, np.int32))
-            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), _fused.MAX_REGISTERS)
+            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), self._nodes_per_thread(),
+                                    _fused.MAX_REGISTERS)
             wp.load_module(k.module, device=self.device)
+            wp.load_module(_fused, device=self.device)
         return time.perf_counter() - t0
 
     # ------------------------------------------------------------------ internals
+    def _nodes_per_thread(self) -> int:
+        """Nodes per thread of the fused kernel on this device (see IntegratorConfig)."""
+        npt = self.cfg.integrator.nodes_per_thread
+        if npt == 0:
+            npt = 1 if self.device == "cpu" else _fused.NODES_PER_THREAD
+        if npt > 1 and not _fused.anchors_fit(self.model.anchors, self.model.n_nodes, npt):
+            npt = 1
+        return npt
+
     def _device_model(self, rec_every: int, snap_steps: np.ndarray):
         key = (rec_every, tuple(snap_steps.tolist()))
         if key in self._model_data:
@@ -365,6 +376,7 @@ class Batch:
         self._graphs: dict = {}
         kind = sim.cfg.integrator.kernel
         self.fused = kind == "fused"
+        self._att = None  # the fused kernel's attitude-ahead buffers (allocated on first use)
         if self.fused and self.device == "cpu" and not wp.config.enable_cpu_blocks:
             raise ValueError("integrator.kernel = 'fused' on the CPU needs "
                              "warp.config.enable_cpu_blocks = True")
@@ -380,7 +392,13 @@ class Batch:
             return
         nn = self.sim.model.n_nodes
         if self.fused:
-            _fused.launch_fused(self.m, self.wd, self.a, self.n, nn, n_steps, self.device)
+            K = self.sim.cfg.integrator.steps_per_launch
+            if self._att is None:
+                self._att = _fused.attitude_buffers(self.n, K, self.device)
+            npt = self.sim._nodes_per_thread()
+            for lo in range(0, n_steps, K):
+                _fused.launch_fused(self.m, self.wd, self.a, self._att, self.n, nn, min(K, n_steps - lo), npt,
+                                    self.device)
         elif self.device == "cpu":
             _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.n, n_steps, self.device)
             if n_steps % 2:
