@@ -86,3 +86,34 @@ def test_fused_diverged_world_is_flagged_and_isolated(cpu_blocks):
     for f in ("cqi", "t_open", "t_close", "t_end", "locked_pairs", "status", "steps"):
         np.testing.assert_array_equal(getattr(ra, f)[[0, 2]], getattr(rb, f)[[0, 2]], err_msg=f)
     np.testing.assert_array_equal(ra.final_positions[[0, 2]], rb.final_positions[[0, 2]])
+
+
+@pytest.mark.parametrize("npt", [1, 2, 3])
+def test_fused_contact_reproduces_reference_kernels(cpu_blocks, npt):
+    # Contact, friction against the spinning surface and the attitude rows of the fused kernel: the
+    # 11 x 11 net is placed flat 5 cm above the top cap of an upright target (Euler angles 0, spin
+    # about the axis) and falls onto it at 1 m/s; after 0.3 s both kernel sets must agree bit for bit.
+    cfg = warpnet.small().replace(net={"n_side": 11, "side_length": 10.0})
+    scen = random_scenarios(2, seed=8)
+    scen[:, 3:6] = 0.0
+    out = {}
+    for kind in ("reference", "fused"):
+        integ = {"kernel": kind, "cpu_threads": 1, "nodes_per_thread": npt}
+        sim = warpnet.Simulator(cfg.replace(integrator=integ), device="cpu")
+        b = sim.batch(sim.scenarios(scen))
+        b.advance(2)
+        x, v = b.state()
+        for w in range(2):
+            x[w, :, :2] += scen[w, :2] - x[w, :, :2].mean(axis=0)
+            x[w, :, 2] = scen[w, 2] + 5.5 + 0.05
+        v[:] = 0.0
+        v[:, :, 2] = -1.0
+        b.set_state(x, v)
+        b.advance(3000)
+        out[kind] = b.state()
+    (xa, va), (xb, vb) = out["reference"], out["fused"]
+    np.testing.assert_array_equal(xa, xb)
+    np.testing.assert_array_equal(va, vb)
+    # contact acted: the knots over the cap (radius 1.95 m) were stopped, not only slowed by threads
+    over = np.linalg.norm(xa[:, :121, :2] - scen[:, None, :2], axis=-1) < 1.5
+    assert np.all(va[:, :121, 2][over] > -0.5)
