@@ -223,9 +223,6 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
                 break
             closing = slot >= 0 and phase == PHASE_CLOSING
             # this thread's nodes
-            XN = X
-            VN = V
-            CN = C
             for r in range(npt):
                 j = t + r * tn
                 if j < n_nodes:
@@ -261,23 +258,22 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
                         fp = segment_law(m, sp, rp, lkp, lrp, xj, vj, _x(pp), _v(pp))
                         f = f + (fp + segment_law(m, sn, rn, lkn, lrn, xj, vj, _x(pn), _v(pn)))
                     xn, vn, cn, bad = euler_update(m, j, xj, vj, C[r], f)
-                    XN[r] = xn
-                    VN[r] = vn
-                    CN[r] = cn
+                    # this node's registers are free now: its neighbours read the tile, not them
+                    X[r] = xn
+                    V[r] = vn
+                    C[r] = cn
                     my_bad = my_bad | bad
-            if my_bad != 0 and step % BAD_EVERY == BAD_EVERY // 2:
-                wd.bad[w] = 1
-            for r in range(npt):
-                j = t + r * tn
-                row = vec6(XN[r, 0], XN[r, 1], XN[r, 2], VN[r, 0], VN[r, 1], VN[r, 2])
+                # this round's rows into the other buffer (its barrier also ends the step)
+                if r == npt - 1 and my_bad != 0 and step % BAD_EVERY == BAD_EVERY // 2:
+                    wd.bad[w] = 1
+                if is_att and r == att_round:
+                    arow = att.pose[w, k + 1, t - att0]
+                row = vec6(X[r, 0], X[r, 1], X[r, 2], V[r, 0], V[r, 1], V[r, 2])
                 dst = j
                 if is_att and r == att_round:
                     row = arow
                     dst = rot_row + t - att0
                 wp.tile_scatter_masked(tile, 1 - b, dst, row, j < n_nodes or (is_att and r == att_round))
-            X = XN
-            V = VN
-            C = CN
             step = step + 1
         # write back: a DONE world's registers hold its final state, so it ends FROZEN
         if phase == PHASE_DONE:
