@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from . import cases  # noqa: F401  (registers the benchmarks)
+from . import cases_baselines as _cases_baselines  # noqa: F401  (optional JAX baseline)
 from .cases_newton import newton_steps  # noqa: F401  (optional Newton baseline)
 from .registry import REGISTRY, Recorder
 

@@ -197,7 +197,7 @@ def saltelli_all(rec, device, repeats, quick):
     st = uq.all_inputs_sobol(sim, M=M, seed=0, out=out, n_boot=200)
     wall = time.perf_counter() - t0
     n_runs = M * (len(warpnet.NAMES) + 2)
-    rec.add(f"wall_s[M={M}]", wall, "s", runs=n_runs, device=sim.device, kernel=sim.cfg.integrator.kernel,
+    rec.add(f"wall_s[M={M}]", wall, "s", runs=n_runs, device=sim.device, kernel=sim.kernel,
             timings=st.timings)
     for name, oi in st.result.outputs.items():
         for label, vals in (("ST_jansen", oi.total["jansen"]), ("S_saltelli2010", oi.first["saltelli2010"])):
@@ -221,7 +221,7 @@ def ppo_batch(rec, device, repeats, quick):
     for _ in range(1 if n >= 64 else repeats):
         res = sim.run(scen)
         walls.append(res.meta["wall_s"])
-    cfg = {"n": n, "device": sim.device, "kernel": sim.cfg.integrator.kernel}
+    cfg = {"n": n, "device": sim.device, "kernel": sim.kernel}
     rec.add(f"wall_s[n={n}]", float(np.median(walls)), "s", walls=walls, **cfg)
     rec.add(f"captures_per_s[n={n}]", n / float(np.median(walls)), "1/s", **cfg)
     rec.add(f"success_rate[n={n}]", float(res.success.mean()), "", **cfg)

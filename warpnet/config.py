@@ -315,12 +315,12 @@ class IntegratorConfig:
     """CPU worker threads launching independent chunks of worlds; 0 = one per core."""
     kernel: str = "auto"
     """Stepping kernels: 'reference' (one thread per node, state in global memory, two launches per
-    step; on the CPU one thread per world), 'fused' (one block per world, state in shared memory,
-    one launch per steps_per_launch; CUDA, or the CPU with warp.config.enable_cpu_blocks; measured
-    slower on an H100 so far, see benchmarks/NOTES.md), or 'auto' (= 'reference')."""
+    step; on the CPU one thread per world), 'fused' (one block per world, state on chip, one launch
+    per steps_per_launch; CUDA, or the CPU with warp.config.enable_cpu_blocks; bit-identical results,
+    1.3x faster on an H100: benchmarks/NOTES.md), or 'auto' ('fused' on CUDA, 'reference' on the CPU)."""
     nodes_per_thread: int = 0
-    """Fused kernel: nodes per thread (1-4); 0 = automatic (benchmarks/NOTES.md on CUDA, 1 on the CPU).
-    Falls back to 1 where two closing anchors would share a thread."""
+    """Fused kernel: nodes per thread (1-4); 0 = automatic (1: the fastest on an H100, see
+    benchmarks/NOTES.md). Falls back to 1 where two closing anchors would share a thread."""
 
     def __post_init__(self):
         _positive("integrator.dt", self.dt)

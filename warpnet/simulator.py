@@ -153,8 +153,7 @@ class Simulator:
         """Compile (or load from Warp's cache) the kernels for this device; returns seconds."""
         t0 = time.perf_counter()
         wp.load_module(_integrate, device=self.device)
-        kind = self.cfg.integrator.kernel
-        if kind == "fused":
+        if self.kernel == "fused":
             m = self._device_model(0, np.zeros(0, np.int32))
             k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), self._nodes_per_thread(),
                                     _fused.MAX_REGISTERS)
@@ -162,12 +161,21 @@ class Simulator:
             wp.load_module(_fused, device=self.device)
         return time.perf_counter() - t0
 
+    @property
+    def kernel(self) -> str:
+        """The stepping kernels this simulator runs: ``integrator.kernel``, with 'auto' = 'fused' on
+        CUDA (faster there, bit-identical results: benchmarks/NOTES.md) and 'reference' on the CPU."""
+        kind = self.cfg.integrator.kernel
+        if kind == "auto":
+            kind = "reference" if self.device == "cpu" else "fused"
+        return kind
+
     # ------------------------------------------------------------------ internals
     def _nodes_per_thread(self) -> int:
         """Nodes per thread of the fused kernel on this device (see IntegratorConfig)."""
         npt = self.cfg.integrator.nodes_per_thread
         if npt == 0:
-            npt = 1 if self.device == "cpu" else _fused.NODES_PER_THREAD
+            npt = _fused.NODES_PER_THREAD
         if npt > 1 and not _fused.anchors_fit(self.model.anchors, self.model.n_nodes, npt):
             npt = 1
         return npt
@@ -374,8 +382,7 @@ class Batch:
         self.a, self.b = sim._states(self.n)
         self.steps = 0
         self._graphs: dict = {}
-        kind = sim.cfg.integrator.kernel
-        self.fused = kind == "fused"
+        self.fused = sim.kernel == "fused"
         self._att = None  # the fused kernel's attitude-ahead buffers (allocated on first use)
         if self.fused and self.device == "cpu" and not wp.config.enable_cpu_blocks:
             raise ValueError("integrator.kernel = 'fused' on the CPU needs "

@@ -1002,6 +1002,8 @@ def simulate_rk23(cfg: SimConfig, scenario: np.ndarray, rtol: float = 1e-6, atol
         sol = solve_ivp(rhs, (t, t_b), y, method="RK23", t_eval=te, events=events, rtol=rtol, atol=atol,
                         max_step=max_step, **kw)
         n_pieces += 1
+        # with t_eval and a terminal event before its first point, SciPy returns an empty list
+        sol.y = np.asarray(sol.y, dtype=float).reshape(len(y), -1)
         for tt, yy in zip(sol.t, sol.y.T, strict=True):
             if _on_grid(tt, record_dt):
                 mu_t.append(tt)
