@@ -75,6 +75,28 @@ def _rollout(rec, sim, n, repeats, label="rollout"):
     return res
 
 
+@benchmark("bandwidth", devices=("cuda",))
+def bandwidth(rec, device, repeats, quick):
+    """The card's device-to-device copy bandwidth (read + write), the roofline's memory floor."""
+    import warp as wp
+
+    wp.init()
+    n = (1 << 26) if quick else (1 << 28)  # float32 elements: 256 MiB / 1 GiB per buffer
+    a = wp.zeros(n, dtype=float, device=device)
+    b = wp.empty(n, dtype=float, device=device)
+    wp.copy(b, a)
+    wp.synchronize_device(device)
+    rates = []
+    for _ in range(max(repeats, 3)):
+        t0 = time.perf_counter()
+        for _ in range(10):
+            wp.copy(b, a)
+        wp.synchronize_device(device)
+        rates.append(10 * 2 * 4 * n / (time.perf_counter() - t0))
+    rec.add("copy_bytes_per_s", float(np.median(rates)), "B/s", note="read + write", bytes=4 * n,
+            spread=[float(min(rates)), float(max(rates))], device=device)
+
+
 @benchmark("rollout_reference")
 def rollout_reference(rec, device, repeats, quick):
     """Full-physics Fixed-Control rollouts of the reference 23x23 net: scenarios/s and knot-steps/s."""

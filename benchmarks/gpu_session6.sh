@@ -7,6 +7,7 @@ OUT=${OUT:-runs/gpu6}; mkdir -p "$OUT"; export OUT
 nvidia-smi -L | tee "$OUT/card.txt"
 B="python3 -m benchmarks --device cuda:0"
 q() { grep -v -i "warn" | grep -v "^Module\|^Warp" ; }
+timeout 60 $B -k bandwidth --out "$OUT/bandwidth.json" 2>&1 | q | grep copy
 WARPNET_KERNEL=reference timeout 60 $B -k steps_reference --repeats 3 --out "$OUT/steps_reference.json" 2>&1 | q | grep "n=2500\|n=10000"
 WARPNET_KERNEL=fused timeout 60 $B -k steps_reference --repeats 3 --out "$OUT/steps_fused.json" 2>&1 | q | grep "n=2500\|n=10000"
 WARPNET_KERNEL=fused WARPNET_FUSED_NPT=2 WARPNET_FUSED_THREADS=512 timeout 60 $B -k steps_reference --repeats 3 --out "$OUT/steps_fused_npt2_t512.json" 2>&1 | q | grep "n=2500\|n=10000"
