@@ -15,3 +15,4 @@ timeout 90 $B -k kernel_parity --out "$OUT/parity.json" 2>&1 | q | grep "differi
 BENCH_SIZES=2500 timeout 60 $B -k rollout_reference --repeats 1 --out "$OUT/rollout_auto.json" 2>&1 | q | grep "wall\|diverged"
 timeout 60 $B -k saltelli_fixed --out "$OUT/saltelli_fixed.json" 2>&1 | q | grep -v "S_saltelli" | tail -3
 rm -rf "$OUT"/saltelli_fixed_M500
+timeout 90 $B -k scaling --repeats 3 --out "$OUT/scaling_fused.json" 2>&1 | q | grep "n=16384\|n=1\]"
