@@ -60,8 +60,6 @@ MAX_REGISTERS = int(os.environ.get("WARPNET_FUSED_REGS", "0"))
 # nodes per thread when the config says 0 (1: fastest on an H100, benchmarks/NOTES.md);
 # WARPNET_FUSED_NPT overrides it (tuning runs)
 NODES_PER_THREAD = int(os.environ.get("WARPNET_FUSED_NPT", "1"))
-# node-owning threads per block for several nodes per thread (0: as few as fit); WARPNET_FUSED_THREADS
-THREADS = int(os.environ.get("WARPNET_FUSED_THREADS", "0"))
 
 
 @wp.func
@@ -110,9 +108,10 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
     ``npt`` nodes per thread (all compile-time: the tile size and the unrolled loops).
     ``max_registers`` > 0 caps the registers per thread (CUDA ``__maxnreg__``); 0 uses
     ``__launch_bounds__(block, 1)``."""
-    # thread t owns nodes t, t + tn, ..., t + (npt - 1) tn; two attitude lanes (see layout)
-    tn, threads, att0, att_round = layout(n_nodes, npt)
+    tn = node_threads(n_nodes, npt)  # thread t owns nodes t, t + tn, ..., t + (npt - 1) tn
+    threads = tn + 32
     opts = {"cuda_max_registers": max_registers} if max_registers else {"launch_bounds": (threads, 1)}
+    att0 = tn  # the attitude lanes: the first two of the last warp, which owns no node
     rot_row = npt * tn  # tile rows rot_row, rot_row + 1: rotation rows 0-1, rotation row 2 + spin
     rows = rot_row + 2
     mat = wp.types.matrix(shape=(npt, 3), dtype=float)
@@ -188,10 +187,10 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
             j = t + r * tn
             row = vec6(X[r, 0], X[r, 1], X[r, 2], V[r, 0], V[r, 1], V[r, 2])
             dst = j
-            if is_att and r == att_round:
+            if is_att:
                 row = arow
                 dst = rot_row + t - att0
-            wp.tile_scatter_masked(tile, 0, dst, row, j < n_nodes or (is_att and r == att_round))
+            wp.tile_scatter_masked(tile, 0, dst, row, j < n_nodes or (is_att and r == 0))
         for k in range(n_steps):
             b = k % 2
             if k > 0 and step % BAD_EVERY == 0:
@@ -223,6 +222,9 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
                 break
             closing = slot >= 0 and phase == PHASE_CLOSING
             # this thread's nodes
+            XN = X
+            VN = V
+            CN = C
             for r in range(npt):
                 j = t + r * tn
                 if j < n_nodes:
@@ -258,22 +260,23 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
                         fp = segment_law(m, sp, rp, lkp, lrp, xj, vj, _x(pp), _v(pp))
                         f = f + (fp + segment_law(m, sn, rn, lkn, lrn, xj, vj, _x(pn), _v(pn)))
                     xn, vn, cn, bad = euler_update(m, j, xj, vj, C[r], f)
-                    # this node's registers are free now: its neighbours read the tile, not them
-                    X[r] = xn
-                    V[r] = vn
-                    C[r] = cn
+                    XN[r] = xn
+                    VN[r] = vn
+                    CN[r] = cn
                     my_bad = my_bad | bad
-                # this round's rows into the other buffer (its barrier also ends the step)
-                if r == npt - 1 and my_bad != 0 and step % BAD_EVERY == BAD_EVERY // 2:
-                    wd.bad[w] = 1
-                if is_att and r == att_round:
-                    arow = att.pose[w, k + 1, t - att0]
-                row = vec6(X[r, 0], X[r, 1], X[r, 2], V[r, 0], V[r, 1], V[r, 2])
+            if my_bad != 0 and step % BAD_EVERY == BAD_EVERY // 2:
+                wd.bad[w] = 1
+            for r in range(npt):
+                j = t + r * tn
+                row = vec6(XN[r, 0], XN[r, 1], XN[r, 2], VN[r, 0], VN[r, 1], VN[r, 2])
                 dst = j
-                if is_att and r == att_round:
+                if is_att:
                     row = arow
                     dst = rot_row + t - att0
-                wp.tile_scatter_masked(tile, 1 - b, dst, row, j < n_nodes or (is_att and r == att_round))
+                wp.tile_scatter_masked(tile, 1 - b, dst, row, j < n_nodes or (is_att and r == 0))
+            X = XN
+            V = VN
+            C = CN
             step = step + 1
         # write back: a DONE world's registers hold its final state, so it ends FROZEN
         if phase == PHASE_DONE:
@@ -308,22 +311,8 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
 
 
 def node_threads(n_nodes: int, npt: int) -> int:
-    """Threads that own nodes (whole warps) for ``npt`` nodes per thread; ``THREADS`` > 0 overrides it
-    (a tuning knob: e.g. 512 threads with 2 nodes per thread for the reference net's 533 nodes)."""
-    if THREADS > 0 and npt > 1 and (npt - 1) * THREADS < n_nodes <= npt * THREADS:
-        return THREADS
+    """Threads that own nodes (whole warps) for ``npt`` nodes per thread."""
     return 32 * ((n_nodes + 32 * npt - 1) // (32 * npt))
-
-
-def layout(n_nodes: int, npt: int):
-    """(node threads tn, block size, first attitude lane, the node round in which the attitude lanes
-    write). The two attitude lanes are the first threads with no node in the last round when there
-    are two such threads; else an extra warp."""
-    tn = node_threads(n_nodes, npt)
-    free = max(0, n_nodes - (npt - 1) * tn)  # the first thread with no node in the last round
-    if npt > 1 and free + 2 <= tn:
-        return tn, tn, free, npt - 1
-    return tn, tn + 32, tn, 0
 
 
 def anchors_fit(anchor_nodes, n_nodes: int, npt: int) -> bool:
@@ -334,8 +323,8 @@ def anchors_fit(anchor_nodes, n_nodes: int, npt: int) -> bool:
 
 
 def block_dim(n_nodes: int, npt: int = 1) -> int:
-    """Threads per block (see ``layout``)."""
-    return layout(n_nodes, npt)[1]
+    """Threads per block: the node-owning warps plus one warp for the attitude."""
+    return node_threads(n_nodes, npt) + 32
 
 
 def attitude_buffers(nworld: int, n_steps: int, device) -> Attitude:
