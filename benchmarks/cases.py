@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -20,14 +21,20 @@ def _targets(n: int, seed: int = SEED) -> np.ndarray:
     return warpnet.SPACE.from_unit(np.random.default_rng(seed).random((n, 18)))[:, :9]
 
 
-def _sim(device: str, preset: str = "reference", **integrator):
+def _integrator(**over) -> dict:
+    """Integrator options from the environment (WARPNET_KERNEL, WARPNET_FUSED_NPT: tuning runs),
+    then ``over``."""
+    opts = {"kernel": os.environ.get("WARPNET_KERNEL", "auto")}
+    if os.environ.get("WARPNET_FUSED_NPT"):
+        opts["nodes_per_thread"] = int(os.environ["WARPNET_FUSED_NPT"])
+    return {**opts, **over}
+
+
+def _sim(device: str, preset: str = "reference", cfg=None, **integrator):
     import warpnet
 
-    cfg = warpnet.preset(preset)
-    integrator = {"kernel": os.environ.get("WARPNET_KERNEL", "auto"), **integrator}
-    if integrator:
-        cfg = cfg.replace(integrator=integrator)
-    return warpnet.Simulator(cfg, device=device)
+    cfg = warpnet.preset(preset) if cfg is None else cfg
+    return warpnet.Simulator(cfg.replace(integrator=_integrator(**integrator)), device=device)
 
 
 @benchmark("compile")
@@ -185,24 +192,33 @@ def convergence(rec, device, repeats, quick):
     rec.add("report", rep, "")
 
 
+def _sobol_study(rec, device, label: str, study, M: int, n_runs: int, names, **kw):
+    """Run ``study(sim, M=M, ...)`` end to end (design, rollouts, indices, files) and report its wall
+    time and indices (first order Saltelli 2010, total Jansen, per output)."""
+    sim = _sim(device)
+    sim.warmup()
+    out = os.path.join(os.environ.get("OUT", "runs"), f"{label}_M{M}")
+    shutil.rmtree(out, ignore_errors=True)  # a benchmark times the whole study, never a resumed one
+    t0 = time.perf_counter()
+    st = study(sim, M=M, seed=0, out=out, **kw)
+    wall = time.perf_counter() - t0
+    rec.add(f"wall_s[M={M}]", wall, "s", runs=n_runs, device=sim.device, kernel=sim.kernel,
+            timings=st.timings)
+    for name, oi in st.result.outputs.items():
+        for key, est, vals, cis in (("S", "saltelli2010", oi.first, oi.first_ci),
+                                    ("ST", "jansen", oi.total, oi.total_ci)):
+            rec.add(f"{name}_{key}_{est}", {k: float(v) for k, v in zip(names, vals[est], strict=True)}, "",
+                    ci={k: [float(a) for a in c] for k, c in zip(names, cis[est], strict=True)})
+
+
 @benchmark("saltelli_fixed")
 def saltelli_fixed(rec, device, repeats, quick):
     """The paper's Fixed-Control Sobol study (M = 500: 2,500 runs) end to end: design, rollouts, indices."""
     import uq
+    from uq.studies import POSITION
 
     M = 2 if quick else (500 if device != "cpu" else 20)
-    sim = _sim(device)
-    sim.warmup()
-    out = os.path.join(os.environ.get("OUT", "runs"), f"saltelli_fixed_M{M}")
-    t0 = time.perf_counter()
-    st = uq.fixed_control_sobol(sim, M=M, seed=0, out=out, n_boot=1000)
-    wall = time.perf_counter() - t0
-    rec.add(f"wall_s[M={M}]", wall, "s", runs=M * 5, device=sim.device, timings=st.timings)
-    for name, oi in st.result.outputs.items():
-        rec.add(f"{name}_S_saltelli2010", [float(v) for v in oi.first["saltelli2010"]], "",
-                ci=[[float(a) for a in c] for c in oi.first_ci["saltelli2010"]])
-        rec.add(f"{name}_ST_jansen", [float(v) for v in oi.total["jansen"]], "",
-                ci=[[float(a) for a in c] for c in oi.total_ci["jansen"]])
+    _sobol_study(rec, device, "saltelli_fixed", uq.fixed_control_sobol, M, M * 5, POSITION, n_boot=1000)
 
 
 @benchmark("saltelli_all", devices=("cuda",))
@@ -212,18 +228,8 @@ def saltelli_all(rec, device, repeats, quick):
     import warpnet
 
     M = 2 if quick else int(os.environ.get("SALTELLI_ALL_M", "1000"))
-    sim = _sim(device)
-    sim.warmup()
-    out = os.path.join(os.environ.get("OUT", "runs"), f"saltelli_all_M{M}")
-    t0 = time.perf_counter()
-    st = uq.all_inputs_sobol(sim, M=M, seed=0, out=out, n_boot=200)
-    wall = time.perf_counter() - t0
-    n_runs = M * (len(warpnet.NAMES) + 2)
-    rec.add(f"wall_s[M={M}]", wall, "s", runs=n_runs, device=sim.device, kernel=sim.kernel,
-            timings=st.timings)
-    for name, oi in st.result.outputs.items():
-        for label, vals in (("ST_jansen", oi.total["jansen"]), ("S_saltelli2010", oi.first["saltelli2010"])):
-            rec.add(f"{name}_{label}", {k: float(v) for k, v in zip(warpnet.NAMES, vals, strict=True)}, "")
+    _sobol_study(rec, device, "saltelli_all", uq.all_inputs_sobol, M, M * (len(warpnet.NAMES) + 2),
+                 warpnet.NAMES, n_boot=200)
 
 
 @benchmark("ppo_batch")
@@ -259,8 +265,7 @@ def kernel_parity(rec, device, repeats, quick):
         t = _targets(n, seed=11)
         out = {}
         for kind in ("reference", "fused"):
-            cfg = warpnet.preset(preset).replace(integrator={"kernel": kind})
-            out[kind] = warpnet.Simulator(cfg, device=device).run(t, controller=warpnet.FixedControl(),
+            out[kind] = _sim(device, preset, kernel=kind).run(t, controller=warpnet.FixedControl(),
                                                                     keep_final=True, record_mu=True)
         a, b = out["reference"], out["fused"]
         dx = np.linalg.norm(a.mu_positions - b.mu_positions, axis=-1).max(axis=(0, 2))
@@ -334,8 +339,7 @@ def scaling(rec, device, repeats, quick):
     lanes = (os.cpu_count() or 1) if device == "cpu" else 1
     table = {}
     for N in Ns:
-        cfg = warpnet.reference().replace(net={"n_side": N, "side_length": float(N - 1)})
-        sim = warpnet.Simulator(cfg, device=device)
+        sim = _sim(device, cfg=warpnet.reference().replace(net={"n_side": N, "side_length": float(N - 1)}))
         for nb in batches:
             scen = np.hstack([_targets(nb), np.tile(_controls_mean(), (nb, 1))])
             parts = np.array_split(np.arange(nb), min(lanes, nb))

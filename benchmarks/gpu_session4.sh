@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Fourth GPU session (probe of the fused kernel v2): cold compile of both kernels, fused-vs-reference
 # parity on the card, stepping throughput of both, fused rollouts and the 2,500-run Sobol study.
+# Ran at commit c1b689e (fused v2); WARPNET_FUSED_REGS existed only in commits c1b689e-ddc2c2c.
 set -u
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu4}; mkdir -p "$OUT"; export OUT

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sixth GPU session: the final fused kernel (v3 with in-place node registers and folded attitude
 # lanes) against the reference kernels on the same machine; parity; the 2,500-run figures.
+# Ran at commit ddc2c2c (fused v3b); WARPNET_FUSED_THREADS existed only there.
 set -u
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu6}; mkdir -p "$OUT"; export OUT

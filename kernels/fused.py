@@ -32,7 +32,6 @@ order, so every world that does not diverge agrees with the reference kernels bi
 from __future__ import annotations
 
 import functools
-import os
 
 import warp as wp
 
@@ -55,11 +54,8 @@ from .types import (
 vec6 = wp.types.vector(length=6, dtype=float)
 
 BAD_EVERY = 8  # steps between two reads of a world's divergence flag
-# registers per thread on CUDA (0: launch bounds); WARPNET_FUSED_REGS overrides it (tuning runs)
-MAX_REGISTERS = int(os.environ.get("WARPNET_FUSED_REGS", "0"))
-# nodes per thread when the config says 0 (1: fastest on an H100, benchmarks/NOTES.md);
-# WARPNET_FUSED_NPT overrides it (tuning runs)
-NODES_PER_THREAD = int(os.environ.get("WARPNET_FUSED_NPT", "1"))
+# nodes per thread when integrator.nodes_per_thread is 0 (1: the fastest on an H100, benchmarks/NOTES.md)
+NODES_PER_THREAD = 1
 
 
 @wp.func
@@ -102,21 +98,27 @@ def attitude_ahead(m: ModelData, wd: WorldData, att: Attitude, n_steps: int):
             q, om = rotation_step(q, om, m.euler_coef, m.dt64)
 
 
+@wp.func
+def _tile_row(x: wp.vec3, v: wp.vec3, j: int, is_att: bool, arow: vec6, att_dst: int):
+    """What a thread writes into the tile: its node's (x, v) at row j, or an attitude lane's pose row."""
+    if is_att:
+        return arow, att_dst
+    return vec6(x[0], x[1], x[2], v[0], v[1], v[2]), j
+
+
 @functools.cache
-def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0):
+def fused_kernel(n_nodes: int, degree: int, npt: int = 1):
     """The fused rollout kernel for nets of ``n_nodes`` nodes with at most ``degree`` links per node,
-    ``npt`` nodes per thread (all compile-time: the tile size and the unrolled loops).
-    ``max_registers`` > 0 caps the registers per thread (CUDA ``__maxnreg__``); 0 uses
-    ``__launch_bounds__(block, 1)``."""
+    ``npt`` nodes per thread (all compile-time: the tile size and the unrolled loops). The launch
+    bounds (block, 1) let ptxas use every register one block per SM leaves."""
     tn = node_threads(n_nodes, npt)  # thread t owns nodes t, t + tn, ..., t + (npt - 1) tn
     threads = tn + 32
-    opts = {"cuda_max_registers": max_registers} if max_registers else {"launch_bounds": (threads, 1)}
     att0 = tn  # the attitude lanes: the first two of the last warp, which owns no node
     rot_row = npt * tn  # tile rows rot_row, rot_row + 1: rotation rows 0-1, rotation row 2 + spin
     rows = rot_row + 2
     mat = wp.types.matrix(shape=(npt, 3), dtype=float)
 
-    @wp.kernel(module="unique", enable_backward=False, **opts)
+    @wp.kernel(module="unique", enable_backward=False, launch_bounds=(threads, 1))
     def rollout_fused(m: ModelData, wd: WorldData, s: State, att: Attitude, n_steps: int):
         w, t = wp.tid()
         is_att = t >= att0 and t < att0 + 2
@@ -185,11 +187,7 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
             arow = att.pose[w, 0, t - att0]
         for r in range(npt):
             j = t + r * tn
-            row = vec6(X[r, 0], X[r, 1], X[r, 2], V[r, 0], V[r, 1], V[r, 2])
-            dst = j
-            if is_att:
-                row = arow
-                dst = rot_row + t - att0
+            row, dst = _tile_row(X[r], V[r], j, is_att, arow, rot_row + t - att0)
             wp.tile_scatter_masked(tile, 0, dst, row, j < n_nodes or (is_att and r == 0))
         for k in range(n_steps):
             b = k % 2
@@ -268,11 +266,7 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, max_registers: int = 0
                 wd.bad[w] = 1
             for r in range(npt):
                 j = t + r * tn
-                row = vec6(XN[r, 0], XN[r, 1], XN[r, 2], VN[r, 0], VN[r, 1], VN[r, 2])
-                dst = j
-                if is_att:
-                    row = arow
-                    dst = rot_row + t - att0
+                row, dst = _tile_row(XN[r], VN[r], j, is_att, arow, rot_row + t - att0)
                 wp.tile_scatter_masked(tile, 1 - b, dst, row, j < n_nodes or (is_att and r == 0))
             X = XN
             V = VN
@@ -340,10 +334,10 @@ def launch_fused(m, wd, s, att: Attitude, nworld: int, n_nodes: int, n_steps: in
     """n_steps (at most the attitude buffers' length) of every world: the attitude ahead, then one
     fused launch (one block per world)."""
     wp.launch(attitude_ahead, dim=nworld, inputs=[m, wd, att, n_steps], device=device, block_dim=1)
-    kernel = fused_kernel(n_nodes, int(m.nbr.shape[1]), npt, MAX_REGISTERS)
+    kernel = fused_kernel(n_nodes, int(m.nbr.shape[1]), npt)
     wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, att, n_steps], block_dim=block_dim(n_nodes, npt),
                     device=device)
 
 
 __all__ = ["fused_kernel", "launch_fused", "block_dim", "node_threads", "anchors_fit", "attitude_buffers",
-           "Attitude", "BAD_EVERY", "MAX_REGISTERS", "NODES_PER_THREAD"]
+           "Attitude", "BAD_EVERY", "NODES_PER_THREAD"]

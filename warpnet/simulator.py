@@ -155,8 +155,7 @@ class Simulator:
         wp.load_module(_integrate, device=self.device)
         if self.kernel == "fused":
             m = self._device_model(0, np.zeros(0, np.int32))
-            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), self._nodes_per_thread(),
-                                    _fused.MAX_REGISTERS)
+            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), self._nodes_per_thread())
             wp.load_module(k.module, device=self.device)
             wp.load_module(_fused, device=self.device)
         return time.perf_counter() - t0
@@ -384,6 +383,7 @@ class Batch:
         self._graphs: dict = {}
         self.fused = sim.kernel == "fused"
         self._att = None  # the fused kernel's attitude-ahead buffers (allocated on first use)
+        self._npt = sim._nodes_per_thread() if self.fused else 1
         if self.fused and self.device == "cpu" and not wp.config.enable_cpu_blocks:
             raise ValueError("integrator.kernel = 'fused' on the CPU needs "
                              "warp.config.enable_cpu_blocks = True")
@@ -402,10 +402,9 @@ class Batch:
             K = self.sim.cfg.integrator.steps_per_launch
             if self._att is None:
                 self._att = _fused.attitude_buffers(self.n, K, self.device)
-            npt = self.sim._nodes_per_thread()
             for lo in range(0, n_steps, K):
-                _fused.launch_fused(self.m, self.wd, self.a, self._att, self.n, nn, min(K, n_steps - lo), npt,
-                                    self.device)
+                _fused.launch_fused(self.m, self.wd, self.a, self._att, self.n, nn, min(K, n_steps - lo),
+                                    self._npt, self.device)
         elif self.device == "cpu":
             _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.n, n_steps, self.device)
             if n_steps % 2:
