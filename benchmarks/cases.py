@@ -22,11 +22,13 @@ def _targets(n: int, seed: int = SEED) -> np.ndarray:
 
 
 def _integrator(**over) -> dict:
-    """Integrator options from the environment (WARPNET_KERNEL, WARPNET_FUSED_NPT: tuning runs),
-    then ``over``."""
+    """Integrator options from the environment (WARPNET_KERNEL, WARPNET_FUSED_NPT, WARPNET_FAST_MATH:
+    tuning runs), then ``over``."""
     opts = {"kernel": os.environ.get("WARPNET_KERNEL", "auto")}
     if os.environ.get("WARPNET_FUSED_NPT"):
         opts["nodes_per_thread"] = int(os.environ["WARPNET_FUSED_NPT"])
+    if os.environ.get("WARPNET_FAST_MATH"):
+        opts["fast_math"] = os.environ["WARPNET_FAST_MATH"] == "1"
     return {**opts, **over}
 
 
@@ -128,6 +130,8 @@ def steps_reference(rec, device, repeats, quick):
         sizes = [2] if quick else [1, 16, 64]
     else:
         sizes = [256] if quick else [256, 2500, 10000, 20000]
+    if os.environ.get("BENCH_SIZES"):
+        sizes = [int(v) for v in os.environ["BENCH_SIZES"].split(",")]
     for n in sizes:
         b = sim.batch(np.hstack([_targets(n), np.tile(_controls_mean(), (n, 1))]))
         b.advance(2000)  # warm-up (graph capture, first launches)

@@ -30,7 +30,7 @@ def _ptx(npt: int, out: Path) -> Path:
     wp.init()
     sim = warpnet.Simulator(device="cpu")
     m = sim._device_model(0, np.zeros(0, np.int32))
-    k = fused.fused_kernel(sim.model.n_nodes, int(m.nbr.shape[1]), npt)
+    k = fused.fused_kernel(sim.model.n_nodes, int(m.nbr.shape[1]), npt, False, sim.model.n_own)
     paths = wp.compile_aot_module(k.module, arch=90, module_dir=str(out / f"npt{npt}"), use_ptx=True)
     return Path(paths[0])
 

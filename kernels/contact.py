@@ -17,7 +17,8 @@ def cylinder_sdf(p: wp.vec3, radius: float, half: float):
     rho = wp.sqrt(p[0] * p[0] + p[1] * p[1])
     u = wp.vec3(1.0, 0.0, 0.0)
     if rho > 1.0e-9:
-        u = wp.vec3(p[0] / rho, p[1] / rho, 0.0)
+        inv = 1.0 / rho
+        u = wp.vec3(p[0] * inv, p[1] * inv, 0.0)
     sz = 1.0
     if p[2] < 0.0:
         sz = -1.0

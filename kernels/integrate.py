@@ -30,7 +30,8 @@ def local_force(m: ModelData, i: int, phase: int, xi: wp.vec3, vi: wp.vec3, thru
         f = f + link_force(xi, vi, m.tether_anchor, wp.vec3(0.0), m.tether_rest, m.tether_k, m.tether_c)
     if i >= m.n_knots:
         f = f + thrust_force(phase, thrust)
-    if m.contact_on != 0:
+    r = xi - center
+    if m.contact_on != 0 and wp.dot(r, r) < m.bound_radius * m.bound_radius:  # the node data read only here
         f = f + contact_force(xi, vi, m.radius[i], m.mass[i], m.friction[i], m.contact_c[i],
                               center, rot, spin, m.cyl_radius, m.cyl_half,
                               m.bound_radius, m.k_contact, m.friction_v, m.dt)
@@ -72,7 +73,8 @@ def euler_update(m: ModelData, i: int, xi: wp.vec3, vi: wp.vec3, ci: wp.vec3, f:
     y = vn * m.dt - ci
     xn = xi + y
     bad = int(0)  # noqa: UP018 (Warp: a dynamic variable)
-    if not (wp.isfinite(xn) and wp.isfinite(vn)) or wp.length(vn) > m.max_speed:
+    # not (|v|^2 <= max^2) also catches a non-finite v
+    if not (wp.dot(vn, vn) <= m.max_speed * m.max_speed) or not wp.isfinite(xn):
         bad = 1
     return xn, vn, (xn - xi) - y, bad
 

@@ -16,7 +16,7 @@ def link_force(xi: wp.vec3, vi: wp.vec3, xj: wp.vec3, vj: wp.vec3, rest: float, 
     d = wp.length(dx)
     f = wp.vec3(0.0)
     if d > rest and d > 1.0e-9:
-        e = dx / d
+        e = dx * (1.0 / d)  # one division, not three
         ddot = wp.dot(vj - vi, e)
         f = e * wp.max(0.0, k * (d - rest) + c * ddot)
     return f

@@ -37,7 +37,11 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt):
         sim = warpnet.Simulator(base.replace(integrator=integ), device="cpu")
         if kind == "fused":
             assert sim._nodes_per_thread() == npt  # no two anchors share a thread on this net
-        out[kind] = sim.run(scen, keep_final=True, record_mu=True, snapshot_times=[1.0, 3.0])
+        # recording steps that do not fall on launch boundaries (every 300 steps; a snapshot at step
+        # 12,345): the fused launches are split there (launch_spans)
+        dt = base.integrator.dt
+        out[kind] = sim.run(scen, keep_final=True, record_mu=True, record_rate=1.0 / (300 * dt),
+                            snapshot_times=[1.0, 12345 * dt, 3.0])
     a, b = out["reference"], out["fused"]
     assert a.ok.all() and (a.t_close < 3.0 + 1e-9).all()
     assert a.status[0] & 2 and a.t_end[0] == pytest.approx(base.mission.t_max)
@@ -46,6 +50,28 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt):
     np.testing.assert_array_equal(a.final_positions, b.final_positions)
     np.testing.assert_array_equal(a.mu_positions, b.mu_positions)
     np.testing.assert_array_equal(a.snapshots, b.snapshots)
+
+
+def test_launch_spans_start_at_every_recording_step():
+    from kernels.fused import launch_spans
+
+    spans = launch_spans(950, 1100, 500, 300, [1000, 1234, 5000])
+    assert spans == [(950, 1000), (1000, 1200), (1200, 1234), (1234, 1450), (1450, 1500), (1500, 1800),
+                     (1800, 1950), (1950, 2050)]
+    assert launch_spans(0, 1000, 500, 0, []) == [(0, 500), (500, 1000)]
+
+
+def test_nodes_per_thread_fits_large_nets(cpu_blocks):
+    # 1,229 nodes need 2 nodes per thread for a block of <= 1,024 threads; 4,229 fit no block, so
+    # 'auto' runs the reference kernels there and 'fused' is refused with a clear error
+    big = warpnet.Simulator(warpnet.reference().replace(net={"n_side": 35}), device="cpu")
+    assert big._nodes_per_thread() == 2
+    huge = warpnet.reference().replace(net={"n_side": 65})
+    sim = warpnet.Simulator(huge, device="cpu")
+    assert sim._nodes_per_thread() == 0
+    fused = warpnet.Simulator(huge.replace(integrator={"kernel": "fused"}), device="cpu")
+    with pytest.raises(ValueError, match="does not fit one block"):
+        fused.batch(fused.scenarios(random_scenarios(1, seed=1)))
 
 
 def test_fused_needs_cpu_blocks_on_cpu():

@@ -40,6 +40,27 @@ def test_gather_table_is_symmetric(ref):
     assert (ref.nbr >= 0).sum() == 2 * len(ref.links.i)
 
 
+def test_link_owners_cover_every_slot_once(ref):
+    # the fused kernel evaluates each link at one end: every nbr slot points at an owned link with the
+    # same other end and constants, the owner's own slot unflipped and the other end's flipped
+    assert ref.n_own == 2
+    n_own = ref.n_own
+    owned = 0
+    for p in range(ref.n_nodes):
+        for s in range(ref.nbr.shape[1]):
+            code = ref.slot_src[p, s]
+            assert (code < 0) == (ref.nbr[p, s] < 0)
+            if code < 0:
+                continue
+            o, q, flip = (code >> 1) // n_own, (code >> 1) % n_own, code & 1
+            other = ref.own_other[o, q]
+            assert flip == (p != o) and {p, ref.nbr[p, s]} == {o, other}
+            assert ref.own_k[o, q] == ref.nbr_k[p, s] and ref.own_c[o, q] == ref.nbr_c[p, s]
+            assert ref.own_rest[o, q] == ref.nbr_rest[p, s]
+            owned += flip == 0
+    assert owned == len(ref.links.i) == (ref.own_other >= 0).sum()
+
+
 def test_anchors_ring(ref):
     # corners and the knots nearest 1/3 and 2/3 of each side: 7 and 15 (0-based) for N = 23
     assert ref.anchor_index == (7, 15)

@@ -317,10 +317,16 @@ class IntegratorConfig:
     """Stepping kernels: 'reference' (one thread per node, state in global memory, two launches per
     step; on the CPU one thread per world), 'fused' (one block per world, state on chip, one launch
     per steps_per_launch; CUDA, or the CPU with warp.config.enable_cpu_blocks; bit-identical results,
-    1.3x faster on an H100: benchmarks/NOTES.md), or 'auto' ('fused' on CUDA, 'reference' on the CPU)."""
+    1.2x faster in free flight and 1.7x on whole captures on an H100: benchmarks/NOTES.md), or 'auto'
+    ('fused' on CUDA where the net fits one block, else 'reference')."""
     nodes_per_thread: int = 0
     """Fused kernel: nodes per thread (1-4); 0 = automatic (1: the fastest on an H100, see
     benchmarks/NOTES.md). Falls back to 1 where two closing anchors would share a thread."""
+    fast_math: bool = False
+    """Fused kernel on CUDA: approximate float32 square roots and divisions (``--use_fast_math``:
+    about 2 ulp, denormals flushed to zero) instead of IEEE-rounded ones, whose slow-path branches
+    serialise the link forces. Results then differ from the reference kernels by rounding, not bit
+    for bit (benchmarks/NOTES.md has the speed and the agreement). No effect on the CPU."""
 
     def __post_init__(self):
         _positive("integrator.dt", self.dt)
@@ -337,6 +343,7 @@ class IntegratorConfig:
                "'auto', 'reference' or 'fused'")
         _check(isinstance(self.nodes_per_thread, int) and 0 <= self.nodes_per_thread <= 4,
                "integrator.nodes_per_thread", self.nodes_per_thread, "an integer in 0..4")
+        _check(isinstance(self.fast_math, bool), "integrator.fast_math", self.fast_math, "True or False")
 
 
 @dataclass(frozen=True, kw_only=True)

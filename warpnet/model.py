@@ -177,6 +177,34 @@ class NetModel:
                 nbr[p, s], nrest[p, s], nk[p, s], nc[p, s] = q, r_, k_, c_
                 fill[p] += 1
         self.nbr, self.nbr_rest, self.nbr_k, self.nbr_c = nbr, nrest, nk, nc
+        self._owners(width)
+
+    def _owners(self, width: int) -> None:
+        """Each link evaluated once (the fused kernel): it is owned by one end, the less loaded one,
+        which evaluates it; the other end takes the negated force (bit for bit the force evaluated
+        from its own side). ``own_other`` (n_nodes, n_own): the other ends of a node's owned links
+        (-1 pads), with ``own_rest/k/c``; ``slot_src`` (n_nodes, width): for nbr slot s of node p,
+        ``(owner * n_own + q) * 2 + (p is not the owner)``, -1 pads."""
+        L = self.links
+        owner = np.zeros(len(L.i), dtype=int)
+        pos = np.zeros(len(L.i), dtype=int)
+        count = np.zeros(self.n_nodes, dtype=int)
+        for e, (a, b) in enumerate(zip(L.i, L.j, strict=True)):
+            o = a if count[a] <= count[b] else b
+            owner[e], pos[e] = o, count[o]
+            count[o] += 1
+        self.n_own = n_own = max(1, int(count.max(initial=0)))
+        self.own_other = -np.ones((self.n_nodes, n_own), dtype=np.int32)
+        self.own_rest, self.own_k, self.own_c = (np.zeros((self.n_nodes, n_own)) for _ in range(3))
+        self.slot_src = -np.ones((self.n_nodes, width), dtype=np.int32)
+        fill = np.zeros(self.n_nodes, dtype=int)
+        for e, (a, b) in enumerate(zip(L.i, L.j, strict=True)):
+            o, q = owner[e], pos[e]
+            self.own_other[o, q] = b if o == a else a
+            self.own_rest[o, q], self.own_k[o, q], self.own_c[o, q] = L.rest[e], L.k[e], L.c[e]
+            for p in (a, b):  # the slot order of _gather
+                self.slot_src[p, fill[p]] = (o * n_own + q) * 2 + int(p != o)
+                fill[p] += 1
 
     def _closing_damping(self) -> None:
         ma, mb = self.mass[self.anchors], self.mass[np.roll(self.anchors, -1)]

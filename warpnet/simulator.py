@@ -155,7 +155,8 @@ class Simulator:
         wp.load_module(_integrate, device=self.device)
         if self.kernel == "fused":
             m = self._device_model(0, np.zeros(0, np.int32))
-            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), self._nodes_per_thread())
+            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), self._nodes_per_thread(),
+                                    self.cfg.integrator.fast_math, self.model.n_own)
             wp.load_module(k.module, device=self.device)
             wp.load_module(_fused, device=self.device)
         return time.perf_counter() - t0
@@ -166,18 +167,23 @@ class Simulator:
         CUDA (faster there, bit-identical results: benchmarks/NOTES.md) and 'reference' on the CPU."""
         kind = self.cfg.integrator.kernel
         if kind == "auto":
-            kind = "reference" if self.device == "cpu" else "fused"
+            kind = "reference" if self.device == "cpu" or self._nodes_per_thread() == 0 else "fused"
         return kind
 
     # ------------------------------------------------------------------ internals
     def _nodes_per_thread(self) -> int:
-        """Nodes per thread of the fused kernel on this device (see IntegratorConfig)."""
+        """Nodes per thread of the fused kernel (see IntegratorConfig): the configured number, else the
+        fewest from NODES_PER_THREAD up whose block fits (at most 1,024 threads, no two closing
+        anchors in one thread); 0 where none does (a very large net: 'auto' then runs the reference
+        kernels)."""
         npt = self.cfg.integrator.nodes_per_thread
-        if npt == 0:
-            npt = _fused.NODES_PER_THREAD
-        if npt > 1 and not _fused.anchors_fit(self.model.anchors, self.model.n_nodes, npt):
-            npt = 1
-        return npt
+        nm = self.model
+        if npt:
+            return npt if npt == 1 or _fused.anchors_fit(nm.anchors, nm.n_nodes, npt) else 1
+        for npt in range(_fused.NODES_PER_THREAD, 5):
+            if _fused.block_dim(nm.n_nodes, npt) <= 1024 and _fused.anchors_fit(nm.anchors, nm.n_nodes, npt):
+                return npt
+        return 0
 
     def _device_model(self, rec_every: int, snap_steps: np.ndarray):
         key = (rec_every, tuple(snap_steps.tolist()))
@@ -189,6 +195,11 @@ class Simulator:
         m.nbr_rest = wp.array(nm.nbr_rest, dtype=float, device=dev)
         m.nbr_k = wp.array(nm.nbr_k, dtype=float, device=dev)
         m.nbr_c = wp.array(nm.nbr_c, dtype=float, device=dev)
+        m.own_other = wp.array(nm.own_other, dtype=wp.int32, device=dev)
+        m.own_rest = wp.array(nm.own_rest, dtype=float, device=dev)
+        m.own_k = wp.array(nm.own_k, dtype=float, device=dev)
+        m.own_c = wp.array(nm.own_c, dtype=float, device=dev)
+        m.slot_src = wp.array(nm.slot_src, dtype=wp.int32, device=dev)
         m.inv_mass = wp.array(1.0 / nm.mass, dtype=float, device=dev)
         m.mass = wp.array(nm.mass, dtype=float, device=dev)
         m.radius = wp.array(nm.radius, dtype=float, device=dev)
@@ -376,6 +387,7 @@ class Batch:
         self.n = len(scen)
         self.rec_every = rec_every
         self.n_snap = len(snap_steps)
+        self._snap_steps = np.asarray(snap_steps, dtype=np.int64)
         self.m = sim._device_model(rec_every, snap_steps)
         self.wd = sim._world_data(scen, rec_every, len(snap_steps))
         self.a, self.b = sim._states(self.n)
@@ -384,6 +396,10 @@ class Batch:
         self.fused = sim.kernel == "fused"
         self._att = None  # the fused kernel's attitude-ahead buffers (allocated on first use)
         self._npt = sim._nodes_per_thread() if self.fused else 1
+        if self._npt == 0:
+            raise ValueError(f"integrator.kernel = 'fused': a net of {sim.model.n_nodes} nodes does not fit "
+                             "one block of at most 1,024 threads at 1-4 nodes per thread; use 'reference' "
+                             "or 'auto'")
         if self.fused and self.device == "cpu" and not wp.config.enable_cpu_blocks:
             raise ValueError("integrator.kernel = 'fused' on the CPU needs "
                              "warp.config.enable_cpu_blocks = True")
@@ -402,9 +418,9 @@ class Batch:
             K = self.sim.cfg.integrator.steps_per_launch
             if self._att is None:
                 self._att = _fused.attitude_buffers(self.n, K, self.device)
-            for lo in range(0, n_steps, K):
-                _fused.launch_fused(self.m, self.wd, self.a, self._att, self.n, nn, min(K, n_steps - lo),
-                                    self._npt, self.device)
+            for lo, hi in _fused.launch_spans(self.steps, n_steps, K, self.rec_every, self._snap_steps):
+                _fused.launch_fused(self.m, self.wd, self.a, self._att, self.n, nn, hi - lo, self._npt,
+                                    self.device, self.sim.cfg.integrator.fast_math)
         elif self.device == "cpu":
             _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.n, n_steps, self.device)
             if n_steps % 2:
