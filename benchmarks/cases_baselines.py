@@ -13,7 +13,7 @@ from .registry import benchmark
 
 # One capture's time split by regime for the centred Fixed-Control scenario (benchmarks/NOTES.md): the
 # whole-capture estimate below weights the measured rates by it.
-CAPTURE_SPLIT_S = {"slack": 1.0, "taut": 17.0, "contact": 11.0}
+CAPTURE_SPLIT_S = {"slack": 1.0, "taut": 17.0, "contact": 0.3, "closing": 10.0}
 ONE_CORE_XLA = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
 
@@ -43,17 +43,18 @@ def rk23_jax(rec, device, repeats, quick):
     model = ref.NetModel(cfg, scen)
     rtol, atol = 1e-6, 1e-9
     t_taut = 10.0
-    w_slack, w_taut, w_contact = (1.0, 0.02, 0.01) if quick else (2.0, 0.2, 0.1)
-    short = {"slack": 1.0, "taut": 0.01, "contact": 0.01}
+    w_slack, w_taut, w_contact, w_closing = (1.0, 0.02, 0.01, 0.01) if quick else (2.0, 0.2, 0.1, 0.1)
+    short = {"slack": 1.0, "taut": 0.01, "contact": 0.01, "closing": 0.01}
     repeats = max(1, int(repeats))
     common = {"preset": cfg.name, "scenario": "SPACE.mean (centred Fixed-Control)", "n_nodes": model.n_nodes,
               "rtol": rtol, "atol": atol, "jax": jax.__version__, "diffrax": diffrax.__version__,
               "xla_flags": os.environ.get("XLA_FLAGS", ""), "device": "cpu", "repeats": repeats}
 
     # start states: the float64 fixed-step scheme (the kernels' scheme) from t = 0, snapshots at 10 s
-    # (open, taut net) and every 0.1 s up to the first recorded contact
-    t_stop = 19.0
-    snaps = (t_taut,) + tuple(np.round(np.arange(17.0, t_stop + 1e-9, 0.1), 6))
+    # (open, taut net), every 0.1 s up to the first recorded contact, and at 19.5 s (closing since 19.03 s)
+    t_closing = 19.5
+    t_stop = t_closing + 0.1
+    snaps = (t_taut,) + tuple(np.round(np.arange(17.0, 19.0 + 1e-9, 0.1), 6)) + (t_closing,)
     w0 = time.perf_counter()
     fs = ref.simulate_fixed_step(cfg, scen, t_end=t_stop, snapshot_times=snaps, model=ref.NetModel(cfg, scen))
     fs_wall = time.perf_counter() - w0
@@ -70,7 +71,11 @@ def rk23_jax(rec, device, repeats, quick):
         "slack": (None, 0.0, w_slack),
         "taut": (by_t[round(t_taut, 6)], t_taut, w_taut),
         "contact": (by_t[round(t_c, 6)], t_c, w_contact),
+        "closing": (by_t[round(t_closing, 6)], t_closing, w_closing),
     }
+    if by_t[round(t_closing, 6)]["phase_state"].phase != ref.CLOSING:
+        rec.add("error", f"the fixed-step run is not closing at {t_closing} s", "")
+        return
 
     net = jd.JaxNet(model)
     rates = {}
@@ -100,7 +105,7 @@ def rk23_jax(rec, device, repeats, quick):
             sims.append(rr["wall_time_s"])
         sp_run = statistics.median(sims)
         sim_s = r["t_end"] - t0
-        if r["closing_reached"] or r["result"] != "successful":
+        if (r["closing_reached"] and regime != "closing") or r["result"] != "successful":
             rec.add(f"{regime}_warning", f"JAX window ended early: {r['result']} at {r['t_end']:.6f} s", "",
                     **cfg_w)
         dist = np.linalg.norm(r["x_final"] - rr["x_final"], axis=1)
@@ -122,9 +127,8 @@ def rk23_jax(rec, device, repeats, quick):
         rec.add(f"{regime}_max_dx_short_window_m", float(dist.max()), "m", median_m=float(np.median(dist)),
                 **{**cfg_w, "window": [t0, t1s]})
 
-    note = ("rates weighted by 1 s slack + 17 s taut + 11 s contact (the centred capture, "
-            "benchmarks/NOTES.md); the contact rate stands in for the closing phase, which the JAX baseline "
-            "does not model")
+    note = ("rates weighted by 1 s slack + 17 s taut + 0.3 s contact + 10 s closing (the centred capture: "
+            "first contact at ~18.7 s, t_close 19.03 s, capture_duration 10 s)")
     for i, name in enumerate(("jax", "scipy_rk23")):
         est = sum(CAPTURE_SPLIT_S[k] * rates[k][i] for k in rates)
         rec.add(f"capture_estimate_{name}_s", est, "s", split_s=CAPTURE_SPLIT_S, note=note, **common)

@@ -26,7 +26,11 @@ Tolerances (all measured on this machine, final knot and MU positions, max over 
   10 s net translated next to the target, 1 m/s towards it): bound ``1e-5 m`` (measured 7.7e-7 m; the
   bounce moves the MU 1.3 cm off its ballistic path).
 * the close-trigger event (Newton root find on diffrax's dense output against SciPy's event location):
-  ``|dt_close| <= 1e-6 s`` (measured 6e-13 s).
+  ``|dt_close| <= 1e-6 s`` (measured 6e-13 s); the window then goes on in CLOSING.
+* CLOSING (a synthetic start: the 10 s net with the winch segments about to go taut and a stretched lock
+  link): right-hand side within 1e-9 of the largest force (measured 2e-14); 0.01 s window ``1e-5 m``
+  (measured 2.0e-6 m); lock events (a pair sent towards its partner): the same locks as SciPy
+  (measured 4), states within ``1e-5 m`` (measured 2.2e-6 m).
 * accepted steps within 25 % of SciPy's (same I controller, exponent 1/3): measured 227/238, 713/713,
   1365/1410, 1370/1418.
 """
@@ -94,9 +98,12 @@ def test_available_and_refusals(world):
         jd.simulate_window(cfg, scen, 0.0, ms.t_on + ms.close_timeout, net=net, timed=False)
     snap = dict(world["taut"])
     ps = ref.PhaseState()
-    ps.phase = ref.CLOSING
+    ps.phase = ref.DONE
     snap["phase_state"] = ps
-    with pytest.raises(ValueError, match="CLOSING"):
+    with pytest.raises(ValueError, match="DONE"):
+        jd.simulate_window(cfg, scen, None, T_TAUT + 0.01, y0=snap, net=net, timed=False)
+    ps.phase, ps.t_close = ref.CLOSING, T_TAUT - ms.capture_duration
+    with pytest.raises(ValueError, match="past t_end"):
         jd.simulate_window(cfg, scen, None, T_TAUT + 0.01, y0=snap, net=net, timed=False)
 
 
@@ -193,5 +200,67 @@ def test_close_trigger_event(world):
     # test of reference.simulate_rk23, which used to fail there)
     rr = ref.simulate_rk23(cfg, scen, t_end=t0 + 0.004, start=start, model=model)
     assert r["closing_reached"] and r["result"] == "close trigger"
-    assert t0 < r["t_end"] < t0 + 0.01
-    assert abs(r["t_end"] - rr["t_close"]) <= 1e-6, (r["t_end"], rr["t_close"])
+    assert t0 < r["t_close"] < t0 + 0.01 and r["t_end"] == pytest.approx(t0 + 0.01, abs=1e-12)
+    assert abs(r["t_close"] - rr["t_close"]) <= 1e-6, (r["t_close"], rr["t_close"])
+
+
+def _closing_start(model: ref.NetModel, snap: dict, locked=(0,), v=None) -> dict:
+    """The 10 s net in CLOSING since 9.7 s: winch segments 0.2 m longer than the pairs' distances at
+    10 s (so they go taut within 0.1 s), the pairs in ``locked`` locked at 99 % of their distance."""
+    ps = ref.PhaseState()
+    ps.phase, ps.t_close = ref.CLOSING, T_TAUT - 0.3
+    seg = model.segment_lengths(snap["x"])
+    ps.seg_len0 = seg + 0.2
+    for s_ in locked:
+        ps.locked[s_], ps.lock_len[s_] = True, 0.99 * seg[s_]
+    start = jd.start_from_state(model, snap["x"], snap["v"] if v is None else v, snap["q"], snap["w"], T_TAUT,
+                                phase=ref.CLOSING)
+    start["phase_state"] = ps
+    return start
+
+
+def test_closing_rhs_and_window(world):
+    """CLOSING: winch segments (reeled in, tension capped) and a stretched lock link; the right-hand
+    side against the reference's (``<= 1e-9`` of the largest force, measured 2e-14) and a 0.01 s window
+    against SciPy (``<= 1e-5 m`` as the taut window, measured 2.0e-6 m)."""
+    import jax.numpy as jnp
+
+    cfg, scen, net, model, snap = world["cfg"], world["scen"], world["net"], world["model"], world["taut"]
+    start = _closing_start(model, snap)
+    ps = start["phase_state"]
+    y = np.concatenate([snap["x"], snap["v"]], axis=1)
+    want = model.forces(y, T_TAUT, ps, snap["q"], snap["w"], None)
+    closing = (jnp.float64(ps.t_close), jnp.asarray(ps.seg_len0), jnp.asarray(ps.locked, dtype=jnp.float64),
+               jnp.asarray(ps.lock_len))
+    yj = jnp.asarray(y)
+    seg = np.asarray(net.closing_forces(yj, T_TAUT, closing))
+    got = np.asarray(net.forces(yj, jnp.asarray(snap["q"]), jnp.asarray(snap["w"]), 0.0)) + seg
+    assert np.abs(seg).max() > 1.0  # the closing forces act
+    assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), np.abs(got - want).max()
+    t1 = T_TAUT + 0.01
+    r = jd.simulate_window(cfg, scen, None, t1, y0=start, net=net, timed=False)
+    rr = ref.simulate_rk23(cfg, scen, t_end=t1, start=start, model=model)
+    assert r["result"] == "successful" and r["locked_pairs"] == rr["locked_pairs"] == 1
+    assert _maxdiff(r, rr) <= 1e-5, _maxdiff(r, rr)
+
+
+def test_lock_events(world):
+    """Lock events: lock_distance 2 mm below the shortest pair, whose second anchor is sent at 1 m/s
+    towards the first; each lock is a terminal event and restarts the solve. The same pairs lock as in
+    SciPy's RK23 (measured: 4, in 5 pieces) and the states agree within ``1e-5 m`` (measured 2.2e-6 m)."""
+    cfg0, scen, snap = world["cfg"], world["scen"], world["taut"]
+    seg = world["model"].segment_lengths(snap["x"])
+    s1 = int(np.argmin(seg))
+    cfg = cfg0.replace(closing={"lock_distance": float(seg[s1] - 2e-3)})
+    model = ref.NetModel(cfg, scen)
+    net = jd.JaxNet(model)
+    a, b = model.pair_a[s1], model.pair_b[s1]
+    v = snap["v"].copy()
+    v[b] += (snap["x"][a] - snap["x"][b]) / seg[s1]
+    start = _closing_start(model, snap, locked=(), v=v)
+    t1 = T_TAUT + 0.01
+    r = jd.simulate_window(cfg, scen, None, t1, y0=start, net=net, timed=False)
+    rr = ref.simulate_rk23(cfg, scen, t_end=t1, start=start, model=model)
+    assert r["locked"][s1] and r["n_pieces"] >= 2 and r["result"] == "successful"
+    assert r["locked_pairs"] == rr["locked_pairs"] >= 1
+    assert _maxdiff(r, rr) <= 1e-5, _maxdiff(r, rr)

@@ -20,26 +20,33 @@ right-hand side is re-expressed in ``jax.numpy`` (docs/physics.md):
   so the error norm (RMS over all components, ``atol + rtol max(|y_n|, |y_n+1|)``) is the same vector
   norm as SciPy's.
 
-Left out (the benchmarked windows end before the net closes): the CLOSING phase (winch segments,
-lock links), DONE, the t_open record and the max-speed divergence event. A window that starts in
-CLOSING, or that reaches ``t_on + close_timeout``, is refused; during THRUST the close trigger (all
-MUs, or their centroid, below ``Z_D - close_offset``) is a terminal diffrax event with a Newton root
-find on the dense output, and the result is then flagged ``closing_reached`` with ``t_end`` the
-trigger time (the state up to there is valid; what follows would need the closing mechanism).
+* CLOSING: the 12 winch segments (natural length reeled in from its value at t_close, tension capped at
+  the stall tension; or the constant-force law) and the lock links of the locked pairs; each lock is a
+  terminal diffrax event (the smallest ``|x_b - x_a| - lock_distance`` of the unlocked pairs crossing
+  zero) that restarts the solve with the pair locked, as ``simulate_rk23`` restarts at its lock events.
+  A THRUST window goes on in CLOSING at the close trigger (a terminal event with a Newton root find on
+  the dense output); a window may also start from a CLOSING snapshot.
+
+Left out: the close timeout (a FREE or THRUST window must end before ``t_on + close_timeout``), DONE
+(a CLOSING window must end by ``t_close + capture_duration``), the t_open record and the max-speed
+divergence event.
 
 Measured on this project's 2-core CPU (``python -m benchmarks -k rk23_jax --repeats 1``,
-``benchmarks/results/cpu_rk23_jax.json``; one XLA thread, the other core shared with other work): wall
-seconds per simulated second, JAX Bosh3 / SciPy RK23, both rtol 1e-6, atol 1e-9: 0.35 / 1.34 (0-2 s from
-the packed net), 38.6 / 152 (10.0-10.2 s, taut open net), 61 / 388 (18.7-18.8 s, in contact), so 3.8x,
-4.0x and 6.4x; compile 2.9 s once. The step sequences are nearly the same (29,233 against 30,990
-accepted steps in the taut window), so the gain is per right-hand side (~45 us in XLA against 140-190 us
-in NumPy), not per step. Weighted like a capture (1 s slack, 17 s taut, 11 s contact) that is ~22 min
-per scenario with JAX and ~1.9 h with SciPy; the paper reports 6-15 min for its JAX + diffrax simulator.
+``benchmarks/results/cpu_rk23_jax_session7.json``; one XLA thread, the other core shared with other
+work): wall seconds per simulated second, JAX Bosh3 / SciPy RK23, both rtol 1e-6, atol 1e-9: 0.32 / 1.30
+(0-2 s from the packed net), 34 / 117 (10.0-10.2 s, taut open net), 54 / 305 (18.7-18.8 s, in contact),
+95 / 587 (19.5-19.6 s, closing), so 4.0x, 3.5x, 5.6x and 6.2x; compile about 2-3 s once. The step
+sequences are nearly the same (29,233 against 30,990 accepted steps in the taut window), so the gain is
+per right-hand side, not per step. Weighted like a capture (1 s slack, 17 s taut, 0.3 s contact, 10 s
+closing) that is ~26 min per scenario with JAX and ~2.2 h with SciPy; the paper reports 6-15 min for its
+JAX + diffrax simulator.
 
 Agreement with ``simulate_rk23`` (tests/test_baseline_jax.py gives the tolerances and why): the
 right-hand sides agree to 2e-11 of the largest acceleration; final positions to 2e-16 m over the
-ballistic 0-0.5 s, 4e-5 m over 0-1 s (9e-8 m at rtol 1e-8), 1.3e-6 m over 0.01 s of taut net and 4e-6 m
-over 0.01 s in contact. Longer windows do not compare pointwise: the unfolding net is chaotic from ~1.3 s
+ballistic 0-0.5 s, 4e-5 m over 0-1 s (9e-8 m at rtol 1e-8), 1.3e-6 m over 0.01 s of taut net, 4e-6 m
+over 0.01 s in contact, 2e-6 m over 0.01 s of closing with lock events (the same locks), 2.4e-5 m over
+0.01 s of the capture's real closing phase (in contact, the benchmark's short window). Longer windows
+do not compare pointwise: the unfolding net is chaotic from ~1.3 s
 (two tolerances of the same solver differ by 6 mm at 1.5 s) and so is the taut net (4 mm after 0.2 s).
 
 Without jax/diffrax the module still imports: :data:`AVAILABLE` is False and :data:`IMPORT_ERROR` says
@@ -145,7 +152,19 @@ class JaxNet:
         ms = cfg.mission
         self._plane = float(model.P[2] - ms.close_offset)
         self._centroid = ms.close_trigger == "centroid"
+        # CLOSING: the 12 segments (anchor pair s, s + 1) and their lock links (reference rows sl_cl,
+        # sl_lock); the phase state (t_close, segment lengths at t_close, lock flags, lock lengths) is a
+        # traced input of the closing solve
+        cl = cfg.closing
+        self._pa, self._pb = jnp.asarray(model.pair_a), jnp.asarray(model.pair_b)
+        self._winch = cl.law == "winch"
+        self._k_seg, self._c_seg = float(cl.stiffness), jnp.asarray(model.c_closing)
+        self._reel, self._pull = float(cl.reel_speed), float(cl.pull_force)
+        self._cap = None if cl.max_tension is None else float(cl.max_tension)
+        self._k_lock, self._c_lock = float(cl.lock_stiffness), jnp.asarray(model.c_lock)
+        self._lock_d = float(cl.lock_distance)
         self._solve = jax.jit(self._solve_impl)
+        self._solve_closing = jax.jit(self._solve_closing_impl)
 
     # ------------------------------------------------------------------------------------------------
     def forces(self, y, q, w, thrust_on):
@@ -215,6 +234,75 @@ class JaxNet:
         acc = self.forces(y, q, w, thrust_on) * self._inv_m
         return jnp.concatenate([jnp.concatenate([y[:, 3:], acc], axis=1).reshape(-1), jnp.stack(dq),
                                 jnp.stack(dw)])
+
+    def closing_forces(self, y, t, closing):
+        """Forces of the closing segments and lock links in CLOSING (the reference's rows sl_cl and
+        sl_lock): ``closing = (t_close, seg_len0 (12), locked (12, 1.0 or 0.0), lock_len (12))``."""
+        t_close, seg0, locked, lock_len = closing
+        x, v = y[:, :3], y[:, 3:]
+        dx = x[self._pb] - x[self._pa]
+        dv = v[self._pb] - v[self._pa]
+        d = jnp.sqrt(jnp.sum(dx * dx, axis=1))
+        ok = d >= 1e-9
+        inv_d = jnp.where(ok, 1.0 / jnp.where(ok, d, 1.0), 0.0)
+        ddot = jnp.sum(dv * dx, axis=1) * inv_d
+        if self._winch:  # natural length reeled in from seg_len0, tension capped at the stall tension
+            stretch = d - jnp.maximum(0.0, seg0 - self._reel * (t - t_close))
+            f = jnp.maximum(self._k_seg * stretch + self._c_seg * ddot, 0.0)
+            f = jnp.where(stretch <= 0.0, 0.0, f)
+            if self._cap is not None:
+                f = jnp.minimum(f, self._cap)
+        else:  # constant pull on every unlocked pair
+            f = jnp.where(locked > 0.5, 0.0, self._pull)
+        on = locked > 0.5
+        stretch_l = d - lock_len
+        k_l, c_l = jnp.where(on, self._k_lock, 0.0), jnp.where(on, self._c_lock, 0.0)
+        fl = jnp.maximum(k_l * stretch_l + c_l * ddot, 0.0)
+        fl = jnp.where(stretch_l <= 0.0, 0.0, fl)
+        fe = dx * ((f + fl) * inv_d)[:, None]
+        return jnp.zeros((self.nn, 3)).at[self._pa].add(fe).at[self._pb].add(-fe)
+
+    def rhs_closing(self, t, yy, closing):
+        """``dy/dt`` in CLOSING (no thrust; closing segments and lock links added)."""
+        ny = self.ny
+        y = yy[:ny].reshape(self.nn, 6)
+        q, w = yy[ny:ny + 4], yy[ny + 4:]
+        dq, dw = _rot_rhs((q[0], q[1], q[2], q[3]), (w[0], w[1], w[2]), self._inertia)
+        force = self.forces(y, q, w, 0.0) + self.closing_forces(y, t, closing)
+        acc = force * self._inv_m
+        return jnp.concatenate([jnp.concatenate([y[:, 3:], acc], axis=1).reshape(-1), jnp.stack(dq),
+                                jnp.stack(dw)])
+
+    def _lock_cond(self, t, y, args, **kwargs):
+        """Lock event (CLOSING): the smallest ``|x_b - x_a| - lock_distance`` over the unlocked pairs."""
+        x = y[:self.ny].reshape(self.nn, 6)[:, :3]
+        d = jnp.sqrt(jnp.sum((x[self._pb] - x[self._pa]) ** 2, axis=1))
+        return jnp.min(jnp.where(args[2] > 0.5, 1.0e3, d - self._lock_d))
+
+    def _solve_closing_impl(self, y0, t0, t1, closing, rtol, atol):
+        event = diffrax.Event(self._lock_cond, root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
+                              direction=False)
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(self.rhs_closing), diffrax.Bosh3(), t0, t1, None, y0, args=closing,
+            saveat=diffrax.SaveAt(t1=True),
+            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
+            event=event, max_steps=self.max_steps, throw=False)
+        return (sol.ys[-1], sol.ts[-1], sol.stats["num_accepted_steps"], sol.stats["num_rejected_steps"],
+                sol.result == diffrax.RESULTS.successful, sol.result == diffrax.RESULTS.event_occurred,
+                sol.result == diffrax.RESULTS.max_steps_reached)
+
+    def solve_closing(self, y0: np.ndarray, t0: float, t1: float, ps: PhaseState, rtol: float = 1e-6,
+                      atol: float = 1e-9) -> dict[str, Any]:
+        """One CLOSING piece ``[t0, t1]`` with the locks of ``ps``, ending early at the next lock event."""
+        f64 = jnp.float64
+        closing = (f64(ps.t_close), jnp.asarray(ps.seg_len0, dtype=f64),
+                   jnp.asarray(ps.locked, dtype=f64), jnp.asarray(ps.lock_len, dtype=f64))
+        out = self._solve_closing(jnp.asarray(y0, dtype=f64), f64(t0), f64(t1), closing, f64(rtol), f64(atol))
+        y, t, acc, rej, ok, ev, mx = jax.block_until_ready(out)
+        result = ("successful" if bool(ok) else "lock" if bool(ev)
+                  else "max_steps reached" if bool(mx) else "solver failure (diffrax)")
+        return {"y": np.asarray(y), "t": float(t), "n_accepted": int(acc), "n_rejected": int(rej),
+                "ok": bool(ok), "event": bool(ev), "result": result}
 
     def _close_cond(self, t, y, args, **kwargs):
         """Close trigger (THRUST only): positive above the plane; a FREE piece gets a constant 1."""
@@ -291,38 +379,67 @@ def simulate_window(cfg: SimConfig, scenario: np.ndarray, t0: float | None = Non
     ms = cfg.mission
     nn = model.n_nodes
     phase = FREE
+    ps0 = PhaseState()
     if y0 is None:
         y = np.concatenate([model.initial_state().ravel(), model.q0, model.w0])
         t0 = 0.0 if t0 is None else float(t0)
     elif isinstance(y0, dict):
         y = np.concatenate([np.concatenate([y0["x"], y0["v"]], axis=1).ravel(), y0["q"], y0["w"]])
         t0 = float(y0["t"]) if t0 is None else float(t0)
-        phase = y0["phase_state"].phase
+        ps0 = y0["phase_state"].copy()
+        phase = ps0.phase
     else:
         y = np.asarray(y0, dtype=float).reshape(-1)
         t0 = 0.0 if t0 is None else float(t0)
         phase = THRUST if t0 >= ms.t_on else FREE
+    ps0.phase = phase
     if y.shape != (6 * nn + 7,):
         raise ValueError(f"state must have {6 * nn + 7} entries; got {y.shape}")
-    if phase in (CLOSING, DONE):
-        raise ValueError("the JAX baseline does not model the CLOSING phase (start in FREE or THRUST)")
-    if t1 >= ms.t_on + ms.close_timeout:
+    if phase == DONE:
+        raise ValueError("the window starts in DONE: nothing to integrate")
+    if phase != CLOSING and t1 >= ms.t_on + ms.close_timeout:
         raise ValueError(f"t1 = {t1} reaches the close timeout t_on + close_timeout = "
-                         f"{ms.t_on + ms.close_timeout}: closing is not modelled")
+                         f"{ms.t_on + ms.close_timeout}: the timeout switch to CLOSING is not modelled")
+    if phase == CLOSING and t1 > ps0.t_close + ms.capture_duration:
+        raise ValueError(f"t1 = {t1} is past t_end = t_close + capture_duration = "
+                         f"{ps0.t_close + ms.capture_duration}")
     if not t1 > t0:
         raise ValueError(f"need t1 > t0; got [{t0}, {t1}]")
-    pieces = [(t0, min(t1, ms.t_on), False)] if t0 < ms.t_on else []
-    if t1 > ms.t_on:
-        pieces.append((max(t0, ms.t_on), t1, True))
+    pieces = []
+    if phase != CLOSING:
+        pieces = [(t0, min(t1, ms.t_on), False)] if t0 < ms.t_on else []
+        if t1 > ms.t_on:
+            pieces.append((max(t0, ms.t_on), t1, True))
+
+    def closing_phase(yy, tt, ps, acc, rej):
+        """CLOSING from (yy, tt) to t1 (at most t_end), one piece per lock event."""
+        t_stop = min(t1, ps.t_close + ms.capture_duration)
+        result, n = "successful", 0
+        while tt < t_stop:
+            # locks at a piece's start, as reference._phase_step
+            model.update_locks(ps, yy[:6 * nn].reshape(nn, 6)[:, :3])
+            r = net.solve_closing(yy, tt, t_stop, ps, rtol, atol)
+            n += 1
+            yy, tt = r["y"], r["t"]
+            acc += r["n_accepted"]
+            rej += r["n_rejected"]
+            if not (r["ok"] or r["event"]):
+                return yy, tt, acc, rej, r["result"], n
+            if r["event"]:  # the pair that crossed lock_distance, and any other already closer
+                x = yy[:6 * nn].reshape(nn, 6)[:, :3]
+                gap = np.where(ps.locked, np.inf, model.segment_lengths(x) - cfg.closing.lock_distance)
+                model.update_locks(ps, x, force=np.arange(12) == int(np.argmin(gap)))
+        return yy, tt, acc, rej, result, n
 
     def run_once() -> dict[str, Any]:
         yy, tt = y, t0
-        acc = rej = 0
-        closing = False
+        acc = rej = n_closing = 0
+        closing = phase == CLOSING
+        ps = ps0.copy()
         result = "successful"
         for a, b, thrust in pieces:
             if thrust and model.close_condition(yy[:6 * nn].reshape(nn, 6)[:, :3]):
-                closing = True  # the reference's phase machine would switch to CLOSING here
+                closing = True  # the reference's phase machine switches to CLOSING here
                 break
             r = net.solve(yy, a, b, thrust, rtol, atol)
             yy, tt = r["y"], r["t"]
@@ -335,8 +452,15 @@ def simulate_window(cfg: SimConfig, scenario: np.ndarray, t0: float | None = Non
             if not r["ok"]:
                 result = r["result"]
                 break
+        if closing and ps.phase != CLOSING and result in ("successful", "close trigger"):
+            # THRUST -> CLOSING as in reference._phase_step: the segment lengths at t_close
+            ps.phase, ps.t_close = CLOSING, tt
+            ps.seg_len0 = model.segment_lengths(yy[:6 * nn].reshape(nn, 6)[:, :3])
+        if ps.phase == CLOSING and tt < t1:
+            yy, tt, acc, rej, res, n_closing = closing_phase(yy, tt, ps, acc, rej)
+            result = res if res != "successful" or result == "successful" else result
         return {"y": yy, "t": tt, "n_accepted": acc, "n_rejected": rej, "closing": closing,
-                "result": result}
+                "result": result, "phase_state": ps, "n_closing_pieces": n_closing}
 
     w0 = time.perf_counter()
     r = run_once()
@@ -352,8 +476,9 @@ def simulate_window(cfg: SimConfig, scenario: np.ndarray, t0: float | None = Non
     yy = r["y"]
     ys = yy[:6 * nn].reshape(nn, 6)
     q = yy[6 * nn:6 * nn + 4]
-    model.forces(ys, r["t"], PhaseState(phase=THRUST if r["t"] >= ms.t_on else FREE), q,
-                 yy[6 * nn + 4:], None)
+    ps = r["phase_state"]
+    model.forces(ys, r["t"], ps if ps.phase == CLOSING else PhaseState(phase=THRUST if r["t"] >= ms.t_on
+                                                                       else FREE), q, yy[6 * nn + 4:], None)
     return {
         "x_final": ys[:, :3].copy(),
         "v_final": ys[:, 3:].copy(),
@@ -363,8 +488,11 @@ def simulate_window(cfg: SimConfig, scenario: np.ndarray, t0: float | None = Non
         "t_end": r["t"],
         "n_accepted": r["n_accepted"],
         "n_rejected": r["n_rejected"],
-        "n_pieces": len(pieces),
+        "n_pieces": len(pieces) + r["n_closing_pieces"],
         "closing_reached": r["closing"],
+        "t_close": ps.t_close,
+        "locked": ps.locked.copy(),
+        "locked_pairs": int(ps.locked.sum()),
         "result": r["result"],
         "n_contacts_end": int(model.n_contacts),
         "first_call_s": first,
