@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from .registry import benchmark
+from .registry import batch_sizes, benchmark
 
 SEED = 2025
 
@@ -115,8 +115,7 @@ def rollout_reference(rec, device, repeats, quick):
         sizes = [1, 2] if quick else [1, 16, 64]
     else:
         sizes = [256] if quick else [256, 2500, 10000]
-    if os.environ.get("BENCH_SIZES"):
-        sizes = [int(v) for v in os.environ["BENCH_SIZES"].split(",")]
+    sizes = batch_sizes(sizes)
     for n in sizes:
         _rollout(rec, sim, n, 1 if n >= 64 or quick else repeats)
 
@@ -130,8 +129,7 @@ def steps_reference(rec, device, repeats, quick):
         sizes = [2] if quick else [1, 16, 64]
     else:
         sizes = [256] if quick else [256, 2500, 10000, 20000]
-    if os.environ.get("BENCH_SIZES"):
-        sizes = [int(v) for v in os.environ["BENCH_SIZES"].split(",")]
+    sizes = batch_sizes(sizes)
     for n in sizes:
         b = sim.batch(np.hstack([_targets(n), np.tile(_controls_mean(), (n, 1))]))
         b.advance(2000)  # warm-up (graph capture, first launches)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 
-from .registry import benchmark
+from .registry import batch_sizes, benchmark
 
 
 @benchmark("newton_steps")
@@ -33,8 +33,7 @@ def newton_steps(rec, device, repeats, quick):
     else:
         sizes = [1, 2] if quick else [1, 4, 16]
         n_steps = 100 if quick else 1000
-    if os.environ.get("BENCH_SIZES"):
-        sizes = [int(v) for v in os.environ["BENCH_SIZES"].split(",")]
+    sizes = batch_sizes(sizes)
     for k, n in enumerate(sizes):
         r = newton_net.run_newton(n, n_steps, device, repeats=repeats)
         cfg = {"n": n, "device": r.device, "n_steps": n_steps, "repeats": repeats, "dt": 1e-4,

@@ -11,7 +11,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-__all__ = ["Benchmark", "REGISTRY", "benchmark", "machine", "Recorder"]
+__all__ = ["Benchmark", "REGISTRY", "benchmark", "batch_sizes", "machine", "Recorder"]
 
 
 @dataclass
@@ -23,6 +23,12 @@ class Benchmark:
 
 
 REGISTRY: dict[str, Benchmark] = {}
+
+
+def batch_sizes(default: list[int]) -> list[int]:
+    """The batch sizes a benchmark runs: ``BENCH_SIZES`` (comma-separated) if set, else ``default``."""
+    env = os.environ.get("BENCH_SIZES")
+    return [int(v) for v in env.split(",")] if env else default
 
 
 def benchmark(name: str, devices=("cpu", "cuda")):

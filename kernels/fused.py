@@ -47,14 +47,12 @@ from .closing import segment_law, segment_update
 from .integrate import euler_update, local_force, mu_thrust
 from .target import pose_f32, rotation_step
 from .threads import link_force
-from .triggers import EVENT_CLOSE, EVENT_END, mu_planes, phase_logic
+from .triggers import EVENT_CLOSE, EVENT_END, mu_planes, phase_logic, planes_needed
 from .types import (
     N_ANCHORS,
     PHASE_CLOSING,
     PHASE_DONE,
-    PHASE_FREE,
     PHASE_FROZEN,
-    PHASE_THRUST,
     STATUS_DIVERGED,
     ModelData,
     State,
@@ -220,7 +218,7 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, fast_math: bool = Fals
             # (the MU heights only while a trigger plane can fire: not after t_open during closing)
             zc = float(0.0)  # noqa: UP018
             zmax = float(0.0)  # noqa: UP018
-            if open_step < 0 or phase == PHASE_THRUST or (phase == PHASE_FREE and step >= m.on_step):
+            if planes_needed(m, step, phase, open_step):
                 nk = m.n_knots
                 zc, zmax = mu_planes(tile[b, nk][2], tile[b, nk + 1][2], tile[b, nk + 2][2],
                                      tile[b, nk + 3][2])

@@ -49,6 +49,13 @@ def mu_planes(z0: float, z1: float, z2: float, z3: float):
 
 
 @wp.func
+def planes_needed(m: ModelData, step: int, phase: int, open_step: int):
+    """Whether ``phase_logic`` at this step reads the MU heights: while t_open is not recorded, during
+    THRUST, and at thrust-on. Otherwise its result does not depend on them."""
+    return open_step < 0 or phase == PHASE_THRUST or (phase == PHASE_FREE and step >= m.on_step)
+
+
+@wp.func
 def phase_logic(m: ModelData, step: int, phase: int, status: int, open_step: int, close_step: int,
                 end_step: int, pz: float, zc: float, zmax: float):
     """The phase machine of one active world at step n: t_open, thrust on, t_close (plane or

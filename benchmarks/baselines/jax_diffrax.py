@@ -225,15 +225,21 @@ class JaxNet:
         fc = f_n[:, None] * n + scale[:, None] * v_t
         return jnp.where(hit[:, None], fc, 0.0)
 
-    def rhs(self, t, yy, thrust_on):
-        """``dy/dt`` of the flat state ``[(n_nodes, 6) | q | w]``."""
+    def _unpack(self, yy):
         ny = self.ny
-        y = yy[:ny].reshape(self.nn, 6)
-        q, w = yy[ny:ny + 4], yy[ny + 4:]
+        return yy[:ny].reshape(self.nn, 6), yy[ny:ny + 4], yy[ny + 4:]
+
+    def _dydt(self, y, q, w, force):
+        """The flat ``dy/dt``: node velocities and accelerations, quaternion kinematics, Euler."""
         dq, dw = _rot_rhs((q[0], q[1], q[2], q[3]), (w[0], w[1], w[2]), self._inertia)
-        acc = self.forces(y, q, w, thrust_on) * self._inv_m
+        acc = force * self._inv_m
         return jnp.concatenate([jnp.concatenate([y[:, 3:], acc], axis=1).reshape(-1), jnp.stack(dq),
                                 jnp.stack(dw)])
+
+    def rhs(self, t, yy, thrust_on):
+        """``dy/dt`` of the flat state ``[(n_nodes, 6) | q | w]`` in FREE or THRUST."""
+        y, q, w = self._unpack(yy)
+        return self._dydt(y, q, w, self.forces(y, q, w, thrust_on))
 
     def closing_forces(self, y, t, closing):
         """Forces of the closing segments and lock links in CLOSING (the reference's rows sl_cl and
@@ -264,14 +270,8 @@ class JaxNet:
 
     def rhs_closing(self, t, yy, closing):
         """``dy/dt`` in CLOSING (no thrust; closing segments and lock links added)."""
-        ny = self.ny
-        y = yy[:ny].reshape(self.nn, 6)
-        q, w = yy[ny:ny + 4], yy[ny + 4:]
-        dq, dw = _rot_rhs((q[0], q[1], q[2], q[3]), (w[0], w[1], w[2]), self._inertia)
-        force = self.forces(y, q, w, 0.0) + self.closing_forces(y, t, closing)
-        acc = force * self._inv_m
-        return jnp.concatenate([jnp.concatenate([y[:, 3:], acc], axis=1).reshape(-1), jnp.stack(dq),
-                                jnp.stack(dw)])
+        y, q, w = self._unpack(yy)
+        return self._dydt(y, q, w, self.forces(y, q, w, 0.0) + self.closing_forces(y, t, closing))
 
     def _lock_cond(self, t, y, args, **kwargs):
         """Lock event (CLOSING): the smallest ``|x_b - x_a| - lock_distance`` over the unlocked pairs."""
@@ -279,11 +279,12 @@ class JaxNet:
         d = jnp.sqrt(jnp.sum((x[self._pb] - x[self._pa]) ** 2, axis=1))
         return jnp.min(jnp.where(args[2] > 0.5, 1.0e3, d - self._lock_d))
 
-    def _solve_closing_impl(self, y0, t0, t1, closing, rtol, atol):
-        event = diffrax.Event(self._lock_cond, root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
-                              direction=False)
+    def _bosh3(self, rhs, cond, y0, t0, t1, args, rtol, atol):
+        """One adaptive Bosh3 piece ending at t1 or at the terminal event ``cond`` (downcrossing, Newton
+        root find on the dense output)."""
+        event = diffrax.Event(cond, root_finder=optx.Newton(rtol=1e-12, atol=1e-12), direction=False)
         sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(self.rhs_closing), diffrax.Bosh3(), t0, t1, None, y0, args=closing,
+            diffrax.ODETerm(rhs), diffrax.Bosh3(), t0, t1, None, y0, args=args,
             saveat=diffrax.SaveAt(t1=True),
             stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
             event=event, max_steps=self.max_steps, throw=False)
@@ -291,50 +292,42 @@ class JaxNet:
                 sol.result == diffrax.RESULTS.successful, sol.result == diffrax.RESULTS.event_occurred,
                 sol.result == diffrax.RESULTS.max_steps_reached)
 
+    def _solve_impl(self, y0, t0, t1, thrust_on, rtol, atol):
+        return self._bosh3(self.rhs, self._close_cond, y0, t0, t1, thrust_on, rtol, atol)
+
+    def _solve_closing_impl(self, y0, t0, t1, closing, rtol, atol):
+        return self._bosh3(self.rhs_closing, self._lock_cond, y0, t0, t1, closing, rtol, atol)
+
+    @staticmethod
+    def _piece(out, event_name: str) -> dict[str, Any]:
+        y, t, acc, rej, ok, ev, mx = jax.block_until_ready(out)
+        result = ("successful" if bool(ok) else event_name if bool(ev)
+                  else "max_steps reached" if bool(mx) else "solver failure (diffrax)")
+        return {"y": np.asarray(y), "t": float(t), "n_accepted": int(acc), "n_rejected": int(rej),
+                "ok": bool(ok), "event": bool(ev), "result": result}
+
+    def solve(self, y0: np.ndarray, t0: float, t1: float, thrust_on: bool, rtol: float = 1e-6,
+              atol: float = 1e-9) -> dict[str, Any]:
+        """One FREE or THRUST piece ``[t0, t1]`` (jitted; the first call of a :class:`JaxNet` compiles),
+        ending early at the close trigger."""
+        f64 = jnp.float64
+        return self._piece(self._solve(jnp.asarray(y0, dtype=f64), f64(t0), f64(t1),
+                                       f64(1.0 if thrust_on else 0.0), f64(rtol), f64(atol)), "close trigger")
+
     def solve_closing(self, y0: np.ndarray, t0: float, t1: float, ps: PhaseState, rtol: float = 1e-6,
                       atol: float = 1e-9) -> dict[str, Any]:
         """One CLOSING piece ``[t0, t1]`` with the locks of ``ps``, ending early at the next lock event."""
         f64 = jnp.float64
         closing = (f64(ps.t_close), jnp.asarray(ps.seg_len0, dtype=f64),
                    jnp.asarray(ps.locked, dtype=f64), jnp.asarray(ps.lock_len, dtype=f64))
-        out = self._solve_closing(jnp.asarray(y0, dtype=f64), f64(t0), f64(t1), closing, f64(rtol), f64(atol))
-        y, t, acc, rej, ok, ev, mx = jax.block_until_ready(out)
-        result = ("successful" if bool(ok) else "lock" if bool(ev)
-                  else "max_steps reached" if bool(mx) else "solver failure (diffrax)")
-        return {"y": np.asarray(y), "t": float(t), "n_accepted": int(acc), "n_rejected": int(rej),
-                "ok": bool(ok), "event": bool(ev), "result": result}
+        return self._piece(self._solve_closing(jnp.asarray(y0, dtype=f64), f64(t0), f64(t1), closing,
+                                               f64(rtol), f64(atol)), "lock")
 
     def _close_cond(self, t, y, args, **kwargs):
         """Close trigger (THRUST only): positive above the plane; a FREE piece gets a constant 1."""
         z = y[:self.ny].reshape(self.nn, 6)[self.model.mu_idx, 2]
         zz = jnp.mean(z) if self._centroid else jnp.max(z)
         return jnp.where(args > 0.5, zz - self._plane, 1.0)
-
-    def _solve_impl(self, y0, t0, t1, thrust_on, rtol, atol):
-        event = diffrax.Event(self._close_cond, root_finder=optx.Newton(rtol=1e-12, atol=1e-12),
-                              direction=False)
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(self.rhs), diffrax.Bosh3(), t0, t1, None, y0, args=thrust_on,
-            saveat=diffrax.SaveAt(t1=True),
-            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
-            event=event, max_steps=self.max_steps, throw=False)
-        ok = sol.result == diffrax.RESULTS.successful
-        event = sol.result == diffrax.RESULTS.event_occurred
-        max_steps = sol.result == diffrax.RESULTS.max_steps_reached
-        return (sol.ys[-1], sol.ts[-1], sol.stats["num_accepted_steps"], sol.stats["num_rejected_steps"],
-                ok, event, max_steps)
-
-    def solve(self, y0: np.ndarray, t0: float, t1: float, thrust_on: bool, rtol: float = 1e-6,
-              atol: float = 1e-9) -> dict[str, Any]:
-        """One piece ``[t0, t1]`` (jitted; the first call of a :class:`JaxNet` compiles)."""
-        f64 = jnp.float64
-        out = self._solve(jnp.asarray(y0, dtype=f64), f64(t0), f64(t1), f64(1.0 if thrust_on else 0.0),
-                          f64(rtol), f64(atol))
-        y, t, acc, rej, ok, ev, mx = jax.block_until_ready(out)
-        result = ("successful" if bool(ok) else "close trigger" if bool(ev)
-                  else "max_steps reached" if bool(mx) else "solver failure (diffrax)")
-        return {"y": np.asarray(y), "t": float(t), "n_accepted": int(acc), "n_rejected": int(rej),
-                "ok": bool(ok), "event": bool(ev), "result": result}
 
 
 def start_from_state(model: NetModel, x: np.ndarray, v: np.ndarray, q: np.ndarray, w: np.ndarray,
@@ -458,7 +451,8 @@ def simulate_window(cfg: SimConfig, scenario: np.ndarray, t0: float | None = Non
             ps.seg_len0 = model.segment_lengths(yy[:6 * nn].reshape(nn, 6)[:, :3])
         if ps.phase == CLOSING and tt < t1:
             yy, tt, acc, rej, res, n_closing = closing_phase(yy, tt, ps, acc, rej)
-            result = res if res != "successful" or result == "successful" else result
+            if res != "successful":  # a closing failure; else the window's result ("close trigger") stays
+                result = res
         return {"y": yy, "t": tt, "n_accepted": acc, "n_rejected": rej, "closing": closing,
                 "result": result, "phase_state": ps, "n_closing_pieces": n_closing}
 
