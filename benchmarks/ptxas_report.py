@@ -20,7 +20,6 @@ from pathlib import Path
 
 
 def _ptx(npt: int, out: Path) -> Path:
-    import numpy as np
     import warp as wp
 
     import warpnet
@@ -29,8 +28,7 @@ def _ptx(npt: int, out: Path) -> Path:
     wp.config.log_level = wp.LOG_WARNING
     wp.init()
     sim = warpnet.Simulator(device="cpu")
-    m = sim._device_model(0, np.zeros(0, np.int32))
-    k = fused.fused_kernel(sim.model.n_nodes, int(m.nbr.shape[1]), npt, False, sim.model.n_own)
+    k = fused.fused_kernel(sim.model.n_nodes, npt, False)
     paths = wp.compile_aot_module(k.module, arch=90, module_dir=str(out / f"npt{npt}"), use_ptx=True)
     return Path(paths[0])
 

@@ -30,7 +30,7 @@ def cylinder_sdf(p: wp.vec3, radius: float, half: float):
     if a > 0.0 and b > 0.0:
         e = wp.sqrt(a * a + b * b)
         sdf = e
-        g = (u * a + cap * b) / e
+        g = (u * a + cap * b) * (1.0 / e)  # one division, not three
     elif a >= b:
         sdf = a
         g = u
@@ -45,7 +45,7 @@ def contact_force(
     x: wp.vec3,
     v: wp.vec3,
     node_radius: float,
-    mass: float,
+    inv_mass: float,
     mu: float,
     c_n: float,
     center: wp.vec3,
@@ -79,7 +79,7 @@ def contact_force(
             fn = wp.max(0.0, k_contact * pen - c_n * vn)
             vt = vrel - n * vn
             vt_len = wp.length(vt)
-            v_reg = wp.max(friction_v, mu * fn * dt / mass)
+            v_reg = wp.max(friction_v, mu * fn * dt * inv_mass)
             f = n * fn - vt * (mu * fn / wp.max(vt_len, v_reg))
     return f
 

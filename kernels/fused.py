@@ -5,36 +5,40 @@ The reference path (``integrate``) reads and writes every node's position and ve
 memory twice per step (double buffer) and needs two launches per step; its world update (phase
 machine, closing ring, target attitude) runs on one thread per world. Here:
 
-- thread t owns nodes t, t + tn, ... (``npt`` nodes per thread, tn threads); the block shares one
-  double-buffered shared-memory tile of packed (x, v) rows, written once per step by
+- thread t owns nodes t, t + tn, ... (``npt`` nodes per thread, tn threads in whole warps); the block
+  shares a double-buffered shared-memory tile of packed (x, v) rows, written once per step by
   ``tile_scatter_masked`` (one call, hence one barrier, per node of a thread); a node's Kahan
   compensation stays in its thread's registers;
-- each link is evaluated once, by the end that owns it (``NetModel._owners``; at most two per node on
-  the reference net), and each closing segment by the anchor it starts from, which keeps that
-  segment's state (``closing.segment_update``) in registers. The forces go through a second shared
-  tile (the step's second barrier); the other end of a link or segment adds the negated force, which
-  is bit for bit the force evaluated from that end (``link_force`` and ``segment_law`` are
-  antisymmetric in IEEE arithmetic), summed in the reference kernels' slot order;
-- the world's phase machine (``triggers.phase_logic``) runs redundantly in every thread on the MU
-  rows of the tile: every thread reaches the same decision, so no broadcast is needed (the MU rows
-  are read only while a trigger plane can fire);
+- each link is evaluated once, in one of its owner's two lanes (``model._lanes``); the other end adds
+  the negated force, which is bit for bit the force evaluated from that end (``link_force`` is
+  antisymmetric in IEEE arithmetic), from a place in the force tile known at compile time (the lane),
+  summed in the reference kernels' slot order (``NetModel.nbr`` is in lane order); the lane tables and
+  link constants are read into shared memory once per launch;
+- two extra warps do the world's work beside the node warps, in the step's first half: the world
+  warp runs the phase machine (``triggers.phase_logic``; every lane the same, on the MU rows of the
+  tile), reads the divergence flag and evaluates the 12 closing segments (lane s: segment s and its
+  state, ``closing.segment_update`` and ``segment_law``); the tether warp evaluates the main tether.
+  They publish the step's phase, the segment forces and the tether force in the force tile (the
+  step's first barrier); an anchor adds its two segments' forces (the previous one negated) as
+  ``closing.closing_force`` sums them;
 - recordings (MU positions, snapshots) are written only at a launch's first step: the host starts a
   launch at every recording step (``launch_spans``), so the step loop has no recording code;
 - the target attitude does not depend on the net: ``attitude_ahead`` computes the launch's poses
-  (the same float64 RK4 and float32 pose as the reference path) before the launch, and two lanes of
-  an extra warp copy each step's pose into two extra tile rows one step ahead;
+  (the same float64 RK4 and float32 pose as the reference path) before the launch, and the block
+  reads them into shared memory ``POSE_CHUNK`` steps at a time; the MU control vectors are read once;
 - a diverged node (non-finite or too fast) keeps its flag in a register and publishes it to global
-  memory (``wd.bad``) at steps n = BAD_EVERY/2 (mod BAD_EVERY); every thread reads the flag at steps
-  n = 0 (mod BAD_EVERY) and at the start of a launch. Reads and writes are then always separated by
-  a barrier (no thread can see a flag that another has not), the steps are global (the result does
-  not depend on how a run is split into launches), and a diverged world is frozen within
-  2 BAD_EVERY steps instead of at the next step, and reported diverged as on the reference path.
+  memory (``wd.bad``) at steps n = BAD_EVERY/2 (mod BAD_EVERY); the world warp reads it for steps
+  n = 0 (mod BAD_EVERY) (and at the start of a launch). Reads and writes are then always separated by
+  a barrier, the steps are global (the result does not depend on how a run is split into launches),
+  and a diverged world is frozen within 2 BAD_EVERY steps instead of at the next step, and reported
+  diverged as on the reference path.
 
-The physics is the same functions as ``integrate`` and ``triggers`` (``local_force``, ``link_force``,
-``segment_law``, ``segment_update``, ``phase_logic``, ``euler_update``, ``rotation_step``) in the same
-order, so every world that does not diverge agrees with the reference kernels bit for bit
-(tests/test_fused.py on the CPU; ``python -m benchmarks -k kernel_parity`` on a GPU). With
-``integrator.fast_math`` the CUDA build uses approximate float32 sqrt and division instead.
+The physics is the same functions as ``integrate`` and ``triggers`` (``local_force_with``,
+``tether_force``, ``link_force``, ``segment_law``, ``segment_update``, ``phase_logic``,
+``euler_update``, ``rotation_step``) in the same order, so every world that does not diverge agrees
+with the reference kernels bit for bit (tests/test_fused.py on the CPU; ``python -m benchmarks -k
+kernel_parity`` on a GPU). With ``integrator.fast_math`` the CUDA build uses approximate float32 sqrt
+and division instead.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ import functools
 import warp as wp
 
 from .closing import segment_law, segment_update
-from .integrate import euler_update, local_force, mu_thrust
+from .integrate import euler_update, local_force_with, tether_force
 from .target import pose_f32, rotation_step
 from .threads import link_force
 from .triggers import EVENT_CLOSE, EVENT_END, mu_planes, phase_logic, planes_needed
@@ -64,6 +68,9 @@ vec6 = wp.types.vector(length=6, dtype=float)
 BAD_EVERY = 8  # steps between two reads of a world's divergence flag
 # nodes per thread when integrator.nodes_per_thread is 0 (1: the fastest on an H100, benchmarks/NOTES.md)
 NODES_PER_THREAD = 1
+POSE_CHUNK = 64  # steps of target pose read into shared memory at once (at most threads / 2)
+TETHER_LANE = 32  # the lane (of the second extra warp) that evaluates the main tether
+PHASE_LANE = N_ANCHORS + 1  # the world lane that publishes the step's phase
 
 
 @wp.func
@@ -106,37 +113,34 @@ def attitude_ahead(m: ModelData, wd: WorldData, att: Attitude, n_steps: int):
             q, om = rotation_step(q, om, m.euler_coef, m.dt64)
 
 
-@wp.func
-def _tile_row(x: wp.vec3, v: wp.vec3, j: int, is_att: bool, arow: vec6, att_dst: int):
-    """What a thread writes into the tile: its node's (x, v) at row j, or an attitude lane's pose row."""
-    if is_att:
-        return arow, att_dst
-    return vec6(x[0], x[1], x[2], v[0], v[1], v[2]), j
-
-
 @functools.cache
-def fused_kernel(n_nodes: int, degree: int, npt: int = 1, fast_math: bool = False, n_own: int = 2):
-    """The fused rollout kernel for nets of ``n_nodes`` nodes with at most ``degree`` links per node,
-    ``npt`` nodes per thread (all compile-time: the tile size and the unrolled loops). The launch
-    bounds (block, 1) let ptxas use every register one block per SM leaves. ``fast_math``: CUDA's
-    approximate float32 sqrt and division (IntegratorConfig.fast_math); ``n_own``: the most links a
-    node owns (NetModel.n_own)."""
+def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
+    """The fused rollout kernel for nets of ``n_nodes`` nodes whose links have a lane assignment
+    (model._lanes), ``npt`` nodes per thread (all compile-time: the tile sizes and the unrolled
+    loops). The launch bounds (block, 1) let ptxas use every register one block per SM leaves.
+    ``fast_math``: CUDA's approximate float32 sqrt and division (IntegratorConfig.fast_math)."""
     tn = node_threads(n_nodes, npt)  # thread t owns nodes t, t + tn, ..., t + (npt - 1) tn
-    threads = tn + 32
-    att0 = tn  # the attitude lanes: the first two of the last warp, which owns no node
-    rot_row = npt * tn  # tile rows rot_row, rot_row + 1: rotation rows 0-1, rotation row 2 + spin
-    rows = rot_row + 2
+    threads = tn + 64  # the node warps, the world warp and the tether warp
+    wl0 = tn  # the world warp, then the tether warp: the two warps that own no node
+    rows = npt * tn  # state tile rows (nodes, padded)
+    frows = rows + 64  # force tile rows: one per node, then one per lane of the two extra warps
+    seg_row = rows  # + s: the force of closing segment s on its first anchor (world lane s)
+    teth_row = rows + TETHER_LANE  # the tether's force on its node
+    phase_row = rows + PHASE_LANE  # the step's phase and whether the world stops here
     mat = wp.types.matrix(shape=(npt, 3), dtype=float)
-    # the forces of a node's owned links, then of the closing segment it starts (anchors)
-    vown = wp.types.vector(length=3 * (n_own + 1), dtype=float)
-    frows = npt * tn
+    ivec = wp.types.vector(length=npt, dtype=int)
+    vown = wp.types.vector(length=9, dtype=float)
+    chunk = min(POSE_CHUNK, threads // 2)  # steps of pose per load: one row per thread
+    prows = 2 * chunk  # pose tile rows
+    teth_lane = TETHER_LANE
+    phase_lane = PHASE_LANE
 
     @wp.kernel(module="unique", enable_backward=False, launch_bounds=(threads, 1),
                module_options={"fast_math": fast_math})
     def rollout_fused(m: ModelData, wd: WorldData, s: State, att: Attitude, n_steps: int):
         w, t = wp.tid()
-        is_att = t >= att0 and t < att0 + 2
-        # the world's phase machine (every thread holds a copy)
+        world = t >= wl0
+        lane = t - wl0
         phase = wd.phase[w]
         if phase == PHASE_DONE:
             # a DONE world (reference-path handoff): its state is final in this buffer
@@ -147,49 +151,66 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, fast_math: bool = Fals
             return
         step0 = wd.step[w]
         step = step0
-        status = wd.status[w]
-        open_step = wd.open_step[w]
-        close_step = wd.close_step[w]
-        end_step = wd.end_step[w]
         center = wd.target_pos[w]
-        # this thread's nodes: (x, v) live in the tile, the Kahan compensations in registers
-        C = mat()
-        slot = int(-1)  # noqa: UP018 (Warp: a dynamic variable)
-        ra = int(-1)  # noqa: UP018
-        for r in range(npt):
-            j = t + r * tn
-            if j < n_nodes:
-                C[r] = s.xc[w, j]
-                if m.anchor_slot[j] >= 0:
-                    slot = m.anchor_slot[j]
-                    ra = r
-        # closing ring: an anchor owns the segment to the next anchor (an) and keeps its state; the
-        # previous anchor (ap) owns the other one
-        ap = int(0)  # noqa: UP018
-        an = int(0)  # noqa: UP018
+        # the world warp: every lane runs the phase machine; lane s < 12 keeps closing segment s
+        status = int(0)  # noqa: UP018 (Warp: a dynamic variable)
+        open_step = int(0)  # noqa: UP018
+        close_step = int(0)  # noqa: UP018
+        end_step = int(0)  # noqa: UP018
+        sa = int(0)  # noqa: UP018
+        sb = int(0)  # noqa: UP018
         r0n = float(0.0)  # noqa: UP018
         rn = float(0.0)  # noqa: UP018
         lkn = int(0)  # noqa: UP018
         lrn = float(0.0)  # noqa: UP018
-        if slot >= 0:
-            ap = m.anchor[(slot + N_ANCHORS - 1) % N_ANCHORS]
-            an = m.anchor[(slot + 1) % N_ANCHORS]
-            r0n = wd.seg_rest0[w, slot]
-            rn = wd.seg_rest[w, slot]
-            lkn = wd.locked[w, slot]
-            lrn = wd.lock_rest[w, slot]
+        if world:
+            status = wd.status[w]
+            open_step = wd.open_step[w]
+            close_step = wd.close_step[w]
+            end_step = wd.end_step[w]
+            if lane < N_ANCHORS:
+                sa = m.anchor[lane]
+                sb = m.anchor[(lane + 1) % N_ANCHORS]
+                r0n = wd.seg_rest0[w, lane]
+                rn = wd.seg_rest[w, lane]
+                lkn = wd.locked[w, lane]
+                lrn = wd.lock_rest[w, lane]
+        # this thread's nodes: (x, v) live in the tile, the Kahan compensations in registers
+        C = mat()
+        slot = ivec()  # ring slot of each of this thread's nodes (-1: not an anchor)
+        for r in range(npt):
+            j = t + r * tn
+            slot[r] = -1
+            if j < n_nodes and not world:
+                C[r] = s.xc[w, j]
+                slot[r] = m.anchor_slot[j]
         tile = wp.tile_zeros(shape=(2, rows), dtype=vec6, storage="shared")
         ftile = wp.tile_zeros(shape=(frows,), dtype=vown, storage="shared")
+        # the lanes of each node (model._lanes), read once per launch: the other ends of its own links
+        # and the owners of its incoming links (itile), its own links' rest length, k, c (ltile)
+        itile = wp.tile_zeros(shape=(rows,), dtype=wp.vec4i, storage="shared")
+        ltile = wp.tile_zeros(shape=(rows,), dtype=vec6, storage="shared")
+        # the MUs' control vectors, and the target pose of the next POSE_CHUNK steps (rotation rows
+        # 0-1; rotation row 2 + spin), loaded every POSE_CHUNK steps by the whole block
+        utile = wp.tile_zeros(shape=(4,), dtype=wp.vec3, storage="shared")
+        ptile = wp.tile_zeros(shape=(prows,), dtype=vec6, storage="shared")
+        for r in range(npt):
+            j = t + r * tn
+            jj = wp.min(j, n_nodes - 1)
+            wp.tile_scatter_masked(itile, wp.min(j, rows - 1), wp.vec4i(
+                m.own_other[jj, 0], m.own_other[jj, 1], m.in_src[jj, 0], m.in_src[jj, 1]), j < n_nodes)
+            wp.tile_scatter_masked(ltile, wp.min(j, rows - 1), vec6(
+                m.own_rest[jj, 0], m.own_k[jj, 0], m.own_c[jj, 0], m.own_rest[jj, 1], m.own_k[jj, 1],
+                m.own_c[jj, 1]), j < n_nodes)
+        wp.tile_scatter_masked(utile, wp.min(t, 3), wd.thrust[w, wp.min(t, 3)], t < 4)
         my_bad = int(0)  # noqa: UP018
         flagged = wd.bad[w]  # from earlier launches: read before the barriers below, so before any write
-        arow = vec6()
-        if is_att:
-            arow = att.pose[w, 0, t - att0]
+        flag_next = flagged  # the world warp: the flag as read at the last check step
         for r in range(npt):
             j = t + r * tn
             xr = wp.vec3(0.0)
             vr = wp.vec3(0.0)
-            if j < n_nodes:
+            if j < n_nodes and not world:
                 xr = s.x[w, j]
                 vr = s.v[w, j]
                 if flagged == 0:
@@ -202,101 +223,130 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, fast_math: bool = Fals
                     for ks in range(m.snap_step.shape[0]):
                         if m.snap_step[ks] == step:
                             wd.snap[w, ks, j] = xr
-            row, dst = _tile_row(xr, vr, j, is_att, arow, rot_row + t - att0)
-            wp.tile_scatter_masked(tile, 0, dst, row, j < n_nodes or (is_att and r == 0))
+            wp.tile_scatter_masked(tile, 0, wp.min(j, rows - 1),
+                                   vec6(xr[0], xr[1], xr[2], vr[0], vr[1], vr[2]), j < n_nodes and not world)
         cur = int(0)  # noqa: UP018 (the tile buffer holding the current state)
         for k in range(n_steps):
             b = k % 2
             cur = b
-            if k > 0 and step % BAD_EVERY == 0:
-                flagged = wd.bad[w]
-            if flagged != 0:
-                status = status | STATUS_DIVERGED
-                phase = PHASE_DONE
-                break
-            # the phase machine on the MU rows
-            # (the MU heights only while a trigger plane can fire: not after t_open during closing)
-            zc = float(0.0)  # noqa: UP018
-            zmax = float(0.0)  # noqa: UP018
-            if planes_needed(m, step, phase, open_step):
-                nk = m.n_knots
-                zc, zmax = mu_planes(tile[b, nk][2], tile[b, nk + 1][2], tile[b, nk + 2][2],
-                                     tile[b, nk + 3][2])
-            phase, status, open_step, close_step, end_step, event = phase_logic(
-                m, step, phase, status, open_step, close_step, end_step, center[2], zc, zmax)
-            if event == EVENT_END:
-                break
-            closing = slot >= 0 and phase == PHASE_CLOSING
-            # each link once, by its owner (NetModel._owners), and each closing segment by the anchor
-            # it starts from: forces into ftile
+            kp = k % chunk
+            if kp == 0:
+                # the target pose of steps k .. k + POSE_CHUNK - 1 (one read of global memory per row)
+                pv = vec6()
+                if t < prows:
+                    pv = att.pose[w, wp.min(k + t / 2, n_steps), t % 2]
+                wp.tile_scatter_masked(ptile, wp.min(t, prows - 1), pv, t < prows)
+            fo = vown()
+            if world and lane < 32:
+                # the phase machine on the MU rows (the MU heights only while a trigger plane can fire),
+                # the divergence flag (read at steps n = 0 mod BAD_EVERY) and the closing segments: the
+                # node warps read the results after the barrier
+                stop = int(0)  # noqa: UP018
+                if k > 0 and step % BAD_EVERY == 0:
+                    flagged = flag_next
+                event = int(0)  # noqa: UP018
+                if flagged != 0:
+                    status = status | STATUS_DIVERGED
+                    phase = PHASE_DONE
+                    stop = 1
+                else:
+                    zc = float(0.0)  # noqa: UP018
+                    zmax = float(0.0)  # noqa: UP018
+                    if planes_needed(m, step, phase, open_step):
+                        nk = m.n_knots
+                        zc, zmax = mu_planes(tile[b, nk][2], tile[b, nk + 1][2], tile[b, nk + 2][2],
+                                             tile[b, nk + 3][2])
+                    phase, status, open_step, close_step, end_step, event = phase_logic(
+                        m, step, phase, status, open_step, close_step, end_step, center[2], zc, zmax)
+                    if event == EVENT_END:
+                        stop = 1
+                if lane < N_ANCHORS and phase == PHASE_CLOSING:
+                    pa = tile[b, sa]
+                    pb = tile[b, sb]
+                    dn = wp.length(_x(pb) - _x(pa))
+                    if event == EVENT_CLOSE:
+                        r0n = dn
+                    elapsed = float(step - close_step) * m.dt
+                    rn, lkn, lrn = segment_update(m, r0n, lkn, lrn, elapsed, dn)
+                    fs = segment_law(m, lane, rn, lkn, lrn, _x(pa), _v(pa), _x(pb), _v(pb))
+                    fo[0] = fs[0]
+                    fo[1] = fs[1]
+                    fo[2] = fs[2]
+                if lane == phase_lane:
+                    fo[0] = float(phase)
+                    fo[1] = float(stop)
+            if lane == teth_lane and m.tether_node >= 0:
+                # the main tether on its own warp, beside the world warp
+                pt = tile[b, m.tether_node]
+                ft = tether_force(m, _x(pt), _v(pt))
+                fo[0] = ft[0]
+                fo[1] = ft[1]
+                fo[2] = ft[2]
+            # each link once, by its owner (model._lanes): the forces of a node's two lanes
             for r in range(npt):
                 j = t + r * tn
-                fo = vown()
-                if j < n_nodes:
+                if j < n_nodes and not world:
                     pj = tile[b, j]
-                    for q in range(n_own):
-                        o = m.own_other[j, q]
-                        p = tile[b, wp.max(o, 0)]
-                        lf = link_force(_x(pj), _v(pj), _x(p), _v(p), m.own_rest[j, q], m.own_k[j, q],
-                                        m.own_c[j, q])
-                        if o >= 0:
-                            fo[3 * q + 0] = lf[0]
-                            fo[3 * q + 1] = lf[1]
-                            fo[3 * q + 2] = lf[2]
-                    if closing and r == ra:
-                        pn = tile[b, an]
-                        dn = wp.length(_x(pn) - _x(pj))
-                        if event == EVENT_CLOSE:
-                            r0n = dn
-                        elapsed = float(step - close_step) * m.dt
-                        rn, lkn, lrn = segment_update(m, r0n, lkn, lrn, elapsed, dn)
-                        fs = segment_law(m, slot, rn, lkn, lrn, _x(pj), _v(pj), _x(pn), _v(pn))
-                        fo[3 * n_own + 0] = fs[0]
-                        fo[3 * n_own + 1] = fs[1]
-                        fo[3 * n_own + 2] = fs[2]
-                wp.tile_scatter_masked(ftile, wp.min(j, frows - 1), fo, j < n_nodes)
+                    ids = itile[j]
+                    lc = ltile[j]
+                    p0 = tile[b, wp.max(ids[0], 0)]
+                    l0 = link_force(_x(pj), _v(pj), _x(p0), _v(p0), lc[0], lc[1], lc[2])
+                    p1 = tile[b, wp.max(ids[1], 0)]
+                    l1 = link_force(_x(pj), _v(pj), _x(p1), _v(p1), lc[3], lc[4], lc[5])
+                    fo = vown(l0[0], l0[1], l0[2], l1[0], l1[1], l1[2], 0.0, 0.0, 0.0)
+                row = j
+                if world:
+                    row = rows + lane
+                wp.tile_scatter_masked(ftile, wp.min(row, frows - 1), fo,
+                                       (j < n_nodes and not world) or (world and r == 0))
+            # what the world warp decided for this step
+            pr = ftile[phase_row]
+            phase = int(pr[0])
+            if pr[1] != 0.0:
+                break
+            closing = phase == PHASE_CLOSING
             # this thread's nodes
             XN = mat()
             VN = mat()
             for r in range(npt):
                 j = t + r * tn
-                if j < n_nodes:
+                if j < n_nodes and not world:
                     pj = tile[b, j]
                     xj = _x(pj)
                     vj = _v(pj)
-                    rot_n = wp.mat33(0.0)
-                    spin_n = wp.vec3(0.0)
-                    d = xj - center
-                    if wp.dot(d, d) < m.bound_radius * m.bound_radius:
-                        pa = tile[b, rot_row]
-                        pb = tile[b, rot_row + 1]
-                        rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
-                        spin_n = wp.vec3(pb[3], pb[4], pb[5])
-                    f = local_force(m, j, phase, xj, vj, mu_thrust(m, wd, w, j), center, rot_n, spin_n)
-                    for k2 in range(degree):
-                        # the slot's link force, from its owner's row (negated if j is the other end:
-                        # bit for bit the force evaluated from j's side), summed in the slot order of the
-                        # reference kernels; a padding slot (-1) is not added
-                        code = m.slot_src[j, k2]
-                        src = wp.max(code, 0) >> 1
-                        pf = ftile[src / n_own]
-                        which = src % n_own
-                        lf = wp.vec3(pf[0], pf[1], pf[2])
-                        for q in range(1, n_own):
-                            if which == q:
-                                lf = wp.vec3(pf[3 * q], pf[3 * q + 1], pf[3 * q + 2])
-                        if (code & 1) != 0:
-                            lf = -lf
-                        if code >= 0:
-                            f = f + lf
-                    if closing and r == ra:
+                    # the pose rows (the same for every thread: broadcast reads), used only inside
+                    # the target's bounding sphere
+                    pa = ptile[2 * kp]
+                    pb = ptile[2 * kp + 1]
+                    rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
+                    spin_n = wp.vec3(pb[3], pb[4], pb[5])
+                    th = ftile[teth_row]
+                    u = utile[wp.max(j - m.n_knots, 0)]
+                    f = local_force_with(m, j, phase, xj, vj, wp.vec3(th[0], th[1], th[2]), u, center,
+                                         rot_n, spin_n)
+                    # the lanes in the reference kernels' slot order (own lanes, then incoming lanes):
+                    # an incoming link's force is the negated force its owner evaluated, bit for bit
+                    # the force evaluated from j's side; a padding lane (-1) is not added
+                    ids = itile[j]
+                    lf = ftile[j]
+                    if ids[0] >= 0:
+                        f = f + wp.vec3(lf[0], lf[1], lf[2])
+                    if ids[1] >= 0:
+                        f = f + wp.vec3(lf[3], lf[4], lf[5])
+                    q0 = ftile[wp.max(ids[2], 0)]
+                    if ids[2] >= 0:
+                        f = f - wp.vec3(q0[0], q0[1], q0[2])
+                    q1 = ftile[wp.max(ids[3], 0)]
+                    if ids[3] >= 0:
+                        f = f - wp.vec3(q1[3], q1[4], q1[5])
+                    if closing and slot[r] >= 0:
                         # summed as in closing.closing_force (previous segment, then own), so that the
                         # rounding is the same; the previous segment's force on this end is the negated
-                        # force its owner evaluated
-                        pp = ftile[ap]
-                        po = ftile[j]
-                        fp = -wp.vec3(pp[3 * n_own], pp[3 * n_own + 1], pp[3 * n_own + 2])
-                        f = f + (fp + wp.vec3(po[3 * n_own], po[3 * n_own + 1], po[3 * n_own + 2]))
+                        # force evaluated from its first anchor
+                        pp = ftile[seg_row + (slot[r] + N_ANCHORS - 1) % N_ANCHORS]
+                        po = ftile[seg_row + slot[r]]
+                        fp = -wp.vec3(pp[0], pp[1], pp[2])
+                        f = f + (fp + wp.vec3(po[0], po[1], po[2]))
                     xn, vn, cn, bad = euler_update(m, j, xj, vj, C[r], f)
                     XN[r] = xn
                     VN[r] = vn
@@ -304,12 +354,12 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, fast_math: bool = Fals
                     my_bad = my_bad | bad
             if my_bad != 0 and step % BAD_EVERY == BAD_EVERY // 2:
                 wd.bad[w] = 1
-            if is_att:
-                arow = att.pose[w, k + 1, t - att0]  # loaded late: no register holds it across the step
+            if world and lane < 32 and (step + 1) % BAD_EVERY == 0:
+                flag_next = wd.bad[w]  # acted on at the next step: published at n = BAD_EVERY/2
             for r in range(npt):
                 j = t + r * tn
-                row, dst = _tile_row(XN[r], VN[r], j, is_att, arow, rot_row + t - att0)
-                wp.tile_scatter_masked(tile, 1 - b, dst, row, j < n_nodes or (is_att and r == 0))
+                wp.tile_scatter_masked(tile, 1 - b, wp.min(j, rows - 1), vec6(
+                    XN[r][0], XN[r][1], XN[r][2], VN[r][0], VN[r][1], VN[r][2]), j < n_nodes and not world)
             cur = 1 - b
             step = step + 1
         # write back: a DONE world's tile holds its final state, so it ends FROZEN
@@ -317,24 +367,23 @@ def fused_kernel(n_nodes: int, degree: int, npt: int = 1, fast_math: bool = Fals
             phase = PHASE_FROZEN
         for r in range(npt):
             j = t + r * tn
-            if j < n_nodes:
+            if j < n_nodes and not world:
                 pj = tile[cur, j]
                 s.x[w, j] = _x(pj)
                 s.v[w, j] = _v(pj)
                 s.xc[w, j] = C[r]
         if my_bad != 0:
             wd.bad[w] = 1
-        if slot >= 0:
-            wd.seg_rest0[w, slot] = r0n
-            wd.seg_rest[w, slot] = rn
-            wd.locked[w, slot] = lkn
-            wd.lock_rest[w, slot] = lrn
-        if t == att0:
+        if world and lane < N_ANCHORS:
+            wd.seg_rest0[w, lane] = r0n
+            wd.seg_rest[w, lane] = rn
+            wd.locked[w, lane] = lkn
+            wd.lock_rest[w, lane] = lrn
+        if world and lane == 0:
             # the attitude at the step reached (wd.rot / wd.spin, the reference path's per-step
             # pose, are not maintained here)
             wd.quat[w] = att.quat[w, step - step0]
             wd.omega[w] = att.omega[w, step - step0]
-        if t == 0:
             wd.step[w] = step
             wd.phase[w] = phase
             wd.status[w] = status
@@ -350,16 +399,9 @@ def node_threads(n_nodes: int, npt: int) -> int:
     return 32 * ((n_nodes + 32 * npt - 1) // (32 * npt))
 
 
-def anchors_fit(anchor_nodes, n_nodes: int, npt: int) -> bool:
-    """Whether no thread would own two closing anchors (each thread keeps one anchor's segments)."""
-    tn = node_threads(n_nodes, npt)
-    owners = [int(a) % tn for a in anchor_nodes]
-    return len(set(owners)) == len(owners)
-
-
 def block_dim(n_nodes: int, npt: int = 1) -> int:
-    """Threads per block: the node-owning warps plus one warp for the attitude."""
-    return node_threads(n_nodes, npt) + 32
+    """Threads per block: the node-owning warps, the world warp and the tether warp."""
+    return node_threads(n_nodes, npt) + 64
 
 
 def attitude_buffers(nworld: int, n_steps: int, device) -> Attitude:
@@ -390,10 +432,10 @@ def launch_fused(m, wd, s, att: Attitude, nworld: int, n_nodes: int, n_steps: in
     """n_steps (at most the attitude buffers' length) of every world: the attitude ahead, then one
     fused launch (one block per world)."""
     wp.launch(attitude_ahead, dim=nworld, inputs=[m, wd, att, n_steps], device=device, block_dim=1)
-    kernel = fused_kernel(n_nodes, int(m.nbr.shape[1]), npt, fast_math, int(m.own_other.shape[1]))
+    kernel = fused_kernel(n_nodes, npt, fast_math)
     wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, att, n_steps], block_dim=block_dim(n_nodes, npt),
                     device=device)
 
 
-__all__ = ["fused_kernel", "launch_fused", "launch_spans", "block_dim", "node_threads", "anchors_fit",
+__all__ = ["fused_kernel", "launch_fused", "launch_spans", "block_dim", "node_threads",
            "attitude_buffers", "Attitude", "BAD_EVERY", "NODES_PER_THREAD"]

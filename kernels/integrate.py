@@ -20,22 +20,39 @@ wp.set_module_options({"enable_backward": False})  # forward simulation only: fa
 
 
 @wp.func
+def tether_force(m: ModelData, xi: wp.vec3, vi: wp.vec3):
+    """Force of the main tether on its node (m.tether_node) at (xi, vi)."""
+    return link_force(xi, vi, m.tether_anchor, wp.vec3(0.0), m.tether_rest, m.tether_k, m.tether_c)
+
+
+@wp.func
+def local_force_with(m: ModelData, i: int, phase: int, xi: wp.vec3, vi: wp.vec3, tether: wp.vec3,
+                     thrust: wp.vec3, center: wp.vec3, rot: wp.mat33, spin: wp.vec3):
+    """``local_force`` with the tether's force on node i (``tether_force``) given: the fused kernel
+    evaluates it on another thread."""
+    f = wp.vec3(0.0)
+    if i == m.tether_node:
+        f = f + tether
+    if i >= m.n_knots:
+        f = f + thrust_force(phase, thrust)
+    r = xi - center
+    if m.contact_on != 0 and wp.dot(r, r) < m.bound_radius * m.bound_radius:  # the node data read only here
+        f = f + contact_force(xi, vi, m.radius[i], m.inv_mass[i], m.friction[i], m.contact_c[i],
+                              center, rot, spin, m.cyl_radius, m.cyl_half,
+                              m.bound_radius, m.k_contact, m.friction_v, m.dt)
+    return f
+
+
+@wp.func
 def local_force(m: ModelData, i: int, phase: int, xi: wp.vec3, vi: wp.vec3, thrust: wp.vec3,
                 center: wp.vec3, rot: wp.mat33, spin: wp.vec3):
     """The forces on node i that need no other node's state: tether, thrust (``thrust``: the MU's
     control vector), contact against the target at ``center`` with pose (rot, spin) (read only
     inside the target's bounding sphere)."""
-    f = wp.vec3(0.0)
+    ft = wp.vec3(0.0)
     if i == m.tether_node:
-        f = f + link_force(xi, vi, m.tether_anchor, wp.vec3(0.0), m.tether_rest, m.tether_k, m.tether_c)
-    if i >= m.n_knots:
-        f = f + thrust_force(phase, thrust)
-    r = xi - center
-    if m.contact_on != 0 and wp.dot(r, r) < m.bound_radius * m.bound_radius:  # the node data read only here
-        f = f + contact_force(xi, vi, m.radius[i], m.mass[i], m.friction[i], m.contact_c[i],
-                              center, rot, spin, m.cyl_radius, m.cyl_half,
-                              m.bound_radius, m.k_contact, m.friction_v, m.dt)
-    return f
+        ft = tether_force(m, xi, vi)
+    return local_force_with(m, i, phase, xi, vi, ft, thrust, center, rot, spin)
 
 
 @wp.func

@@ -32,13 +32,13 @@ class ModelData:
     nbr_rest: wp.array2d(dtype=float)
     nbr_k: wp.array2d(dtype=float)
     nbr_c: wp.array2d(dtype=float)
-    # each link once (fused kernel, NetModel._owners): a node's owned links, and where the force of
-    # each of its nbr slots is found
+    # each link once (fused kernel, model._lanes): the other end of the link a node owns in lane s
+    # (-1 pads) and its constants, and the owner of the link it receives in lane s (-1 pads)
     own_other: wp.array2d(dtype=wp.int32)
     own_rest: wp.array2d(dtype=float)
     own_k: wp.array2d(dtype=float)
     own_c: wp.array2d(dtype=float)
-    slot_src: wp.array2d(dtype=wp.int32)
+    in_src: wp.array2d(dtype=wp.int32)
     # per node
     inv_mass: wp.array(dtype=float)
     mass: wp.array(dtype=float)

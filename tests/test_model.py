@@ -40,25 +40,32 @@ def test_gather_table_is_symmetric(ref):
     assert (ref.nbr >= 0).sum() == 2 * len(ref.links.i)
 
 
-def test_link_owners_cover_every_slot_once(ref):
-    # the fused kernel evaluates each link at one end: every nbr slot points at an owned link with the
-    # same other end and constants, the owner's own slot unflipped and the other end's flipped
-    assert ref.n_own == 2
-    n_own = ref.n_own
-    owned = 0
-    for p in range(ref.n_nodes):
-        for s in range(ref.nbr.shape[1]):
-            code = ref.slot_src[p, s]
-            assert (code < 0) == (ref.nbr[p, s] < 0)
-            if code < 0:
+def test_link_lanes_cover_every_link_once(ref):
+    # the fused kernel evaluates each link at one end, its owner o, in one of o's two lanes s; the
+    # other end p reads the force from lane s of o (its incoming lane s), and the nbr slots are in lane
+    # order (own lanes, then incoming lanes) so that both kernel sets sum the same forces in one order
+    assert ref.lanes_ok and ref.n_own == 2 and ref.nbr.shape[1] == 4
+    seen = set()
+    for o in range(ref.n_nodes):
+        for s in range(2):
+            p = ref.own_other[o, s]
+            if p < 0:
                 continue
-            o, q, flip = (code >> 1) // n_own, (code >> 1) % n_own, code & 1
-            other = ref.own_other[o, q]
-            assert flip == (p != o) and {p, ref.nbr[p, s]} == {o, other}
-            assert ref.own_k[o, q] == ref.nbr_k[p, s] and ref.own_c[o, q] == ref.nbr_c[p, s]
-            assert ref.own_rest[o, q] == ref.nbr_rest[p, s]
-            owned += flip == 0
-    assert owned == len(ref.links.i) == (ref.own_other >= 0).sum()
+            assert ref.in_src[p, s] == o
+            assert ref.nbr[o, s] == p and ref.nbr[p, 2 + s] == o
+            assert (ref.own_rest[o, s], ref.own_k[o, s], ref.own_c[o, s]) == (
+                ref.nbr_rest[p, 2 + s], ref.nbr_k[p, 2 + s], ref.nbr_c[p, 2 + s])
+            seen.add(frozenset((o, int(p))))
+    assert len(seen) == len(ref.links.i) == (ref.own_other >= 0).sum() == (ref.in_src >= 0).sum()
+    assert seen == {frozenset((int(a), int(b))) for a, b in zip(ref.links.i, ref.links.j, strict=True)}
+
+
+def test_lanes_fail_cleanly_for_a_node_of_five_links():
+    from warpnet.model import _lanes
+
+    # a star of five links: its centre cannot own or receive more than two per lane
+    assert _lanes(np.zeros(5, int), np.arange(1, 6), 6) is None
+    assert _lanes(np.zeros(4, int), np.arange(1, 5), 5) is not None
 
 
 def test_anchors_ring(ref):

@@ -171,3 +171,22 @@ def test_phases_reach_frozen():
     while not b.done():
         b.advance(5000)
     assert np.all(b.world()["phase"] == T.PHASE_FROZEN)
+
+
+def test_prescored_hulls_equal_hulls_at_the_end(eight):
+    # on a GPU the host computes the hulls of finished worlds while the device steps the others
+    # (Batch.prescore); the scores must be those computed once every world is frozen
+    from concurrent.futures import ThreadPoolExecutor
+
+    sim, scen, res8 = eight
+    b = sim.batch(scen)
+    with ThreadPoolExecutor(1) as ex:
+        while True:  # as Simulator._run_chunk does
+            b.advance(sim.cfg.integrator.steps_per_launch)
+            if b.done():
+                break
+            b.prescore(ex)
+        res = b.results(keep_final=True)
+    assert 0 < b._prescored.sum() < len(scen) and b._hull_jobs
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(res, f), getattr(res8, f), err_msg=f)

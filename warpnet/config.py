@@ -317,11 +317,11 @@ class IntegratorConfig:
     """Stepping kernels: 'reference' (one thread per node, state in global memory, two launches per
     step; on the CPU one thread per world), 'fused' (one block per world, state on chip, one launch
     per steps_per_launch; CUDA, or the CPU with warp.config.enable_cpu_blocks; bit-identical results,
-    1.2x faster in free flight and 1.7x on whole captures on an H100: benchmarks/NOTES.md), or 'auto'
-    ('fused' on CUDA where the net fits one block, else 'reference')."""
+    the faster ones on a GPU: benchmarks/NOTES.md), or 'auto' ('fused' on CUDA where the net fits one
+    block and its links have a lane assignment, else 'reference')."""
     nodes_per_thread: int = 0
     """Fused kernel: nodes per thread (1-4); 0 = automatic (1: the fastest on an H100, see
-    benchmarks/NOTES.md). Falls back to 1 where two closing anchors would share a thread."""
+    benchmarks/NOTES.md; more only where a net's block would exceed 1,024 threads)."""
     fast_math: bool = False
     """Fused kernel on CUDA: approximate float32 square roots and divisions (``--use_fast_math``:
     about 2 ulp, denormals flushed to zero) instead of IEEE-rounded ones, whose slow-path branches

@@ -19,6 +19,33 @@ MU_SIGNS = np.array([[-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0], [1.0, 1.0]])
 """Outward diagonal signs (s_x, s_y) of MU1..MU4 (MODEL.md section 3)."""
 
 MAX_LINKS = 4  # interior knot: 4 threads; edge: 3; corner: 2 threads + corner thread; MU: 1
+LANES = 2  # links a node owns at most (the fused kernel, _lanes)
+
+
+def _lanes(i: np.ndarray, j: np.ndarray, n_nodes: int) -> list[tuple[int, int]] | None:
+    """Each link once (the fused kernel): link e = (i[e], j[e]) is evaluated by one end, its owner o,
+    in one of o's LANES lanes s; the other end p takes the negated force (bit for bit the force
+    evaluated from p's side) from lane s of o, its incoming lane s. Each node has at most one owned
+    and one incoming link per lane, so that a node reads an incoming force at a place known at
+    compile time. Returns (owner, lane) per link, or None where the greedy assignment (in link order,
+    then in reversed order) finds none; on the N x N grid with its corner threads the x threads take
+    lane 0 and the y threads lane 1."""
+    for order in (range(len(i)), range(len(i) - 1, -1, -1)):
+        own = np.zeros((n_nodes, LANES), dtype=bool)
+        inc = np.zeros((n_nodes, LANES), dtype=bool)
+        out: list[tuple[int, int] | None] = [None] * len(i)
+        for e in order:
+            a, b = int(i[e]), int(j[e])
+            for o, p, s in ((a, b, 0), (a, b, 1), (b, a, 0), (b, a, 1)):
+                if a != b and not own[o, s] and not inc[p, s]:
+                    own[o, s] = inc[p, s] = True
+                    out[e] = (o, s)
+                    break
+            else:
+                break
+        else:
+            return out  # type: ignore[return-value]
+    return None
 
 
 @dataclass(frozen=True)
@@ -164,47 +191,34 @@ class NetModel:
 
     # --- construction helpers --------------------------------------------------------------------
     def _gather(self) -> None:
-        """Per-node link table (both directions of every link), padded with -1."""
+        """Per-node link table (both directions of every link), padded with -1: in lane order
+        (``_lanes``) where the net has one, else in link order."""
         L = self.links
         deg = np.bincount(np.concatenate([L.i, L.j]), minlength=self.n_nodes)
         width = max(MAX_LINKS, int(deg.max()) if len(deg) else 1)
+        lanes = _lanes(L.i, L.j, self.n_nodes)
+        self.lanes_ok = lanes is not None
         nbr = -np.ones((self.n_nodes, width), dtype=np.int32)
         nrest, nk, nc = (np.zeros((self.n_nodes, width)) for _ in range(3))
+        self.n_own = LANES
+        self.own_other = -np.ones((self.n_nodes, LANES), dtype=np.int32)
+        self.own_rest, self.own_k, self.own_c = (np.zeros((self.n_nodes, LANES)) for _ in range(3))
+        self.in_src = -np.ones((self.n_nodes, LANES), dtype=np.int32)
         fill = np.zeros(self.n_nodes, dtype=int)
-        for a, b, r_, k_, c_ in zip(L.i, L.j, L.rest, L.k, L.c, strict=True):
-            for p, q in ((a, b), (b, a)):
-                s = fill[p]
-                nbr[p, s], nrest[p, s], nk[p, s], nc[p, s] = q, r_, k_, c_
-                fill[p] += 1
+        for e, (a, b, r_, k_, c_) in enumerate(zip(L.i, L.j, L.rest, L.k, L.c, strict=True)):
+            if lanes is not None:
+                o, s = lanes[e]
+                p = b if o == a else a
+                self.own_other[o, s], self.in_src[p, s] = p, o
+                self.own_rest[o, s], self.own_k[o, s], self.own_c[o, s] = r_, k_, c_
+                slots = ((o, s, p), (p, LANES + s, o))
+            else:
+                slots = ((a, fill[a], b), (b, fill[b], a))
+                fill[a] += 1
+                fill[b] += 1
+            for node, col, other in slots:
+                nbr[node, col], nrest[node, col], nk[node, col], nc[node, col] = other, r_, k_, c_
         self.nbr, self.nbr_rest, self.nbr_k, self.nbr_c = nbr, nrest, nk, nc
-        self._owners(width)
-
-    def _owners(self, width: int) -> None:
-        """Each link evaluated once (the fused kernel): it is owned by one end, the less loaded one,
-        which evaluates it; the other end takes the negated force (bit for bit the force evaluated
-        from its own side). ``own_other`` (n_nodes, n_own): the other ends of a node's owned links
-        (-1 pads), with ``own_rest/k/c``; ``slot_src`` (n_nodes, width): for nbr slot s of node p,
-        ``(owner * n_own + q) * 2 + (p is not the owner)``, -1 pads."""
-        L = self.links
-        owner = np.zeros(len(L.i), dtype=int)
-        pos = np.zeros(len(L.i), dtype=int)
-        count = np.zeros(self.n_nodes, dtype=int)
-        for e, (a, b) in enumerate(zip(L.i, L.j, strict=True)):
-            o = a if count[a] <= count[b] else b
-            owner[e], pos[e] = o, count[o]
-            count[o] += 1
-        self.n_own = n_own = max(1, int(count.max(initial=0)))
-        self.own_other = -np.ones((self.n_nodes, n_own), dtype=np.int32)
-        self.own_rest, self.own_k, self.own_c = (np.zeros((self.n_nodes, n_own)) for _ in range(3))
-        self.slot_src = -np.ones((self.n_nodes, width), dtype=np.int32)
-        fill = np.zeros(self.n_nodes, dtype=int)
-        for e, (a, b) in enumerate(zip(L.i, L.j, strict=True)):
-            o, q = owner[e], pos[e]
-            self.own_other[o, q] = b if o == a else a
-            self.own_rest[o, q], self.own_k[o, q], self.own_c[o, q] = L.rest[e], L.k[e], L.c[e]
-            for p in (a, b):  # the slot order of _gather
-                self.slot_src[p, fill[p]] = (o * n_own + q) * 2 + int(p != o)
-                fill[p] += 1
 
     def _closing_damping(self) -> None:
         ma, mb = self.mass[self.anchors], self.mass[np.roll(self.anchors, -1)]

@@ -154,9 +154,8 @@ class Simulator:
         t0 = time.perf_counter()
         wp.load_module(_integrate, device=self.device)
         if self.kernel == "fused":
-            m = self._device_model(0, np.zeros(0, np.int32))
-            k = _fused.fused_kernel(self.model.n_nodes, int(m.nbr.shape[1]), self._nodes_per_thread(),
-                                    self.cfg.integrator.fast_math, self.model.n_own)
+            k = _fused.fused_kernel(self.model.n_nodes, self._nodes_per_thread(),
+                                    self.cfg.integrator.fast_math)
             wp.load_module(k.module, device=self.device)
             wp.load_module(_fused, device=self.device)
         return time.perf_counter() - t0
@@ -173,15 +172,16 @@ class Simulator:
     # ------------------------------------------------------------------ internals
     def _nodes_per_thread(self) -> int:
         """Nodes per thread of the fused kernel (see IntegratorConfig): the configured number, else the
-        fewest from NODES_PER_THREAD up whose block fits (at most 1,024 threads, no two closing
-        anchors in one thread); 0 where none does (a very large net: 'auto' then runs the reference
-        kernels)."""
-        npt = self.cfg.integrator.nodes_per_thread
+        fewest from NODES_PER_THREAD up whose block fits (at most 1,024 threads); 0 where none does (a
+        very large net, or one whose links admit no lane assignment, model._lanes: 'auto' then runs
+        the reference kernels)."""
         nm = self.model
-        if npt:
-            return npt if npt == 1 or _fused.anchors_fit(nm.anchors, nm.n_nodes, npt) else 1
+        if not nm.lanes_ok:
+            return 0
+        if self.cfg.integrator.nodes_per_thread:
+            return self.cfg.integrator.nodes_per_thread
         for npt in range(_fused.NODES_PER_THREAD, 5):
-            if _fused.block_dim(nm.n_nodes, npt) <= 1024 and _fused.anchors_fit(nm.anchors, nm.n_nodes, npt):
+            if _fused.block_dim(nm.n_nodes, npt) <= 1024:
                 return npt
         return 0
 
@@ -199,7 +199,7 @@ class Simulator:
         m.own_rest = wp.array(nm.own_rest, dtype=float, device=dev)
         m.own_k = wp.array(nm.own_k, dtype=float, device=dev)
         m.own_c = wp.array(nm.own_c, dtype=float, device=dev)
-        m.slot_src = wp.array(nm.slot_src, dtype=wp.int32, device=dev)
+        m.in_src = wp.array(nm.in_src, dtype=wp.int32, device=dev)
         m.inv_mass = wp.array(1.0 / nm.mass, dtype=float, device=dev)
         m.mass = wp.array(nm.mass, dtype=float, device=dev)
         m.radius = wp.array(nm.radius, dtype=float, device=dev)
@@ -338,6 +338,8 @@ class Simulator:
         bar_lock = threading.Lock()
 
         timing = {"step_s": 0.0, "score_s": 0.0, "steps": 0}
+        # on a GPU the host scores the worlds that have finished while the device steps the others
+        scorer = ThreadPoolExecutor(max_workers=1) if self.device != "cpu" else None
 
         def lane(k):
             b = Batch(self, scen[bounds[k]:bounds[k + 1]], rec_every, snap_steps)
@@ -349,6 +351,8 @@ class Simulator:
                         bar.update(K)
                 if b.done():
                     break
+                if scorer is not None:
+                    b.prescore(scorer)
             t1 = time.perf_counter()
             if bar is not None:
                 with bar_lock:
@@ -360,11 +364,15 @@ class Simulator:
                 timing["steps"] = max(timing["steps"], b.steps)
             return r
 
-        if nlanes == 1:
-            parts = [lane(0)]
-        else:
-            with ThreadPoolExecutor(max_workers=nlanes) as ex:
-                parts = list(ex.map(lane, range(nlanes)))
+        try:
+            if nlanes == 1:
+                parts = [lane(0)]
+            else:
+                with ThreadPoolExecutor(max_workers=nlanes) as ex:
+                    parts = list(ex.map(lane, range(nlanes)))
+        finally:
+            if scorer is not None:
+                scorer.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
         res = Results.concatenate(parts)
@@ -396,10 +404,12 @@ class Batch:
         self.fused = sim.kernel == "fused"
         self._att = None  # the fused kernel's attitude-ahead buffers (allocated on first use)
         self._npt = sim._nodes_per_thread() if self.fused else 1
+        self._prescored = np.zeros(self.n, dtype=bool)  # worlds whose hull prescore() has started
+        self._hull_jobs: list = []
         if self._npt == 0:
             raise ValueError(f"integrator.kernel = 'fused': a net of {sim.model.n_nodes} nodes does not fit "
-                             "one block of at most 1,024 threads at 1-4 nodes per thread; use 'reference' "
-                             "or 'auto'")
+                             "one block of at most 1,024 threads at 1-4 nodes per thread, or its links "
+                             "admit no lane assignment (warpnet.model._lanes); use 'reference' or 'auto'")
         if self.fused and self.device == "cpu" and not wp.config.enable_cpu_blocks:
             raise ValueError("integrator.kernel = 'fused' on the CPU needs "
                              "warp.config.enable_cpu_blocks = True")
@@ -450,6 +460,18 @@ class Batch:
         """Every world is frozen."""
         return bool(np.all(self.wd.phase.numpy() == _types.PHASE_FROZEN))
 
+    def prescore(self, executor) -> None:
+        """Start the convex hulls of the worlds frozen since the last call (their state is final) on
+        ``executor``, in groups of at least a tenth of the batch (each group copies the positions back);
+        ``results()`` then waits for them instead of computing them."""
+        new = (self.wd.phase.numpy() == _types.PHASE_FROZEN) & ~self._prescored
+        if new.sum() < max(1, self.n // 10):
+            return
+        idx = np.flatnonzero(new)
+        knots = self.a.x.numpy()[idx, : self.sim.model.n_knots].astype(np.float64)
+        self._prescored[idx] = True
+        self._hull_jobs.append((idx, executor.submit(hulls, knots, 1)))
+
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Latest node positions and velocities, (n, n_nodes, 3) float32 (copies: on the CPU Warp's
         ``numpy()`` is a view that the next step would overwrite)."""
@@ -494,7 +516,12 @@ class Batch:
         t_open, t_close, t_end = steps_to_t(wd.open_step), steps_to_t(wd.close_step), steps_to_t(wd.end_step)
         x = self.a.x.numpy().astype(np.float64)
         knots = x[:, : nm.n_knots]
-        vol, area = hulls(np.where(ok[:, None, None], knots, np.nan))
+        vol, area = np.full(self.n, np.nan), np.full(self.n, np.nan)
+        for idx, job in self._hull_jobs:  # prescore(): the hulls of worlds that finished early
+            vol[idx], area[idx] = job.result()
+        rest = ~self._prescored
+        vol[rest], area[rest] = hulls(np.where(ok[rest, None, None], knots[rest], np.nan))
+        vol[~ok] = area[~ok] = np.nan
         w = nm.knot_mass / nm.knot_mass.sum()
         com = np.einsum("k,nkd->nd", w, knots)
         P = SPACE.to_si(scen)[:, 0:3]
