@@ -7,7 +7,7 @@
 #   c: ablation of v8.1 and 2 nodes per thread;  k, l: v8.1 against the working tree
 #   e: the 2,500-run study and the PPO batch; f: the 20,000-run study; g: scaling (plot);
 #   h: Newton at 2,500 and 20,000 worlds (carry .devwarp/p2); i: CPU against GPU; j: fast math
-#      against the float64 reference
+#      against the float64 reference; m: ablation of v9 (.devablate/fused.py, from the v9 kernel)
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu10}; mkdir -p "$OUT"; export OUT
@@ -84,4 +84,13 @@ if [ "$PART" = l ]; then
   for fm in 0 1; do
     echo "v9 fm=$fm"; WARPNET_FAST_MATH=$fm BENCH_SIZES=2500 new timeout 100 $B -k rollout_reference --repeats 1 --out "$OUT/v9_rollout_fm$fm.json" 2>&1 | q | grep "wall\|diverged\|score"
   done
+fi
+if [ "$PART" = m ]; then
+  cp kernels/fused.py /tmp/fused_lib.py
+  cp .devablate/fused.py kernels/fused.py
+  for a in none world tether links local gather euler xvreg world,tether,links,local,gather,euler; do
+    r=$(WARPNET_ABLATE=$a BENCH_SIZES=10000 new timeout 60 $B -k steps_reference --repeats 3 --out /tmp/x.json 2>&1 | grep n=10000)
+    echo "ablate=$a $r"
+  done
+  cp /tmp/fused_lib.py kernels/fused.py
 fi

@@ -74,6 +74,23 @@ def test_nodes_per_thread_fits_large_nets(cpu_blocks):
         fused.batch(fused.scenarios(random_scenarios(1, seed=1)))
 
 
+def test_net_without_lane_assignment_runs_the_reference_kernels(cpu_blocks):
+    # a knot with five links has no lane assignment (model._lanes): 'auto' runs the reference
+    # kernels, 'fused' is refused with a clear error
+    from conftest import custom_sim, free_config, parked_mus
+
+    from warpnet.model import Links
+
+    x0 = np.vstack([np.zeros((1, 3)), np.eye(3), -np.eye(3)[:2], parked_mus()])
+    links = Links(np.zeros(5, int), np.arange(1, 6), np.ones(5), np.full(5, 10.0), np.zeros(5))
+    kw = {"x0": x0, "v0": np.zeros_like(x0), "mass": np.ones(len(x0)), "links": links}
+    sim = custom_sim(free_config(), **kw)
+    assert not sim.model.lanes_ok and sim._nodes_per_thread() == 0
+    fused = custom_sim(free_config(integrator={"kernel": "fused", "cpu_threads": 1}), **kw)
+    with pytest.raises(ValueError, match=r"no lane\s+assignment"):
+        fused.batch(fused.scenarios(random_scenarios(1, seed=1)))
+
+
 def test_fused_needs_cpu_blocks_on_cpu():
     sim = warpnet.Simulator(warpnet.small().replace(integrator={"kernel": "fused"}), device="cpu")
     old = wp.config.enable_cpu_blocks
