@@ -8,6 +8,8 @@
 #   e: the 2,500-run study and the PPO batch; f: the 20,000-run study; g: scaling (plot);
 #   h: Newton at 2,500 and 20,000 worlds (carry .devwarp/p2); i: CPU against GPU; j: fast math
 #      against the float64 reference; m: ablation of v9 (.devablate/fused.py, from the v9 kernel)
+#   n, o: v9 (commit 9a0d5a6, its tree carried as .devv9) against the working tree (v9.1), the
+#      reference kernels, 10,000 captures
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu10}; mkdir -p "$OUT"; export OUT
@@ -93,4 +95,16 @@ if [ "$PART" = m ]; then
     echo "ablate=$a $r"
   done
   cp /tmp/fused_lib.py kernels/fused.py
+fi
+if [ "$PART" = n ]; then
+  v9() { (cd .devv9 && PYTHONPATH=/tmp/site:$PWD "$@"); }
+  echo "v9"; BENCH_SIZES=10000 v9 timeout 60 $B -k steps_reference --repeats 3 --out "$OUT/v9_steps.json" 2>&1 | q | grep knot
+  echo "v9.1"; BENCH_SIZES=2500,10000 new timeout 60 $B -k steps_reference --repeats 3 --out "$OUT/v91_steps.json" 2>&1 | q | grep knot
+  echo "reference kernels"; WARPNET_KERNEL=reference BENCH_SIZES=10000 new timeout 60 $B -k steps_reference --repeats 3 --out "$OUT/reference_steps.json" 2>&1 | q | grep knot
+  new timeout 100 $B -k kernel_parity --out "$OUT/v91_parity.json" 2>&1 | q | grep "differing\|diverged"
+fi
+if [ "$PART" = o ]; then
+  v9() { (cd .devv9 && PYTHONPATH=/tmp/site:$PWD "$@"); }
+  echo "v9"; BENCH_SIZES=2500 v9 timeout 100 $B -k rollout_reference --repeats 1 --out "$OUT/v9_rollout.json" 2>&1 | q | grep "wall\|diverged"
+  echo "v9.1"; BENCH_SIZES=2500,10000 new timeout 200 $B -k rollout_reference --repeats 1 --out "$OUT/v91_rollout.json" 2>&1 | q | grep "wall\|diverged\|score"
 fi

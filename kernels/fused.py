@@ -33,12 +33,12 @@ machine, closing ring, target attitude) runs on one thread per world. Here:
   and a diverged world is frozen within 2 BAD_EVERY steps instead of at the next step, and reported
   diverged as on the reference path.
 
-The physics is the same functions as ``integrate`` and ``triggers`` (``local_force_with``,
-``tether_force``, ``link_force``, ``segment_law``, ``segment_update``, ``phase_logic``,
-``euler_update``, ``rotation_step``) in the same order, so every world that does not diverge agrees
-with the reference kernels bit for bit (tests/test_fused.py on the CPU; ``python -m benchmarks -k
-kernel_parity`` on a GPU). With ``integrator.fast_math`` the CUDA build uses approximate float32 sqrt
-and division instead.
+The physics is the same functions as ``integrate`` and ``triggers`` (``tether_force``,
+``thrust_force``, ``near_target``, ``contact_term``, ``link_force``, ``segment_law``,
+``segment_update``, ``phase_logic``, ``euler_update``, ``rotation_step``) in the same order, so
+every world that does not diverge agrees with the reference kernels bit for bit (tests/test_fused.py
+on the CPU; ``python -m benchmarks -k kernel_parity`` on a GPU). With ``integrator.fast_math`` the
+CUDA build uses approximate float32 sqrt and division instead.
 """
 
 from __future__ import annotations
@@ -48,9 +48,10 @@ import functools
 import warp as wp
 
 from .closing import segment_law, segment_update
-from .integrate import euler_update, local_force_with, tether_force
+from .integrate import contact_term, euler_update, near_target, tether_force
 from .target import pose_f32, rotation_step
 from .threads import link_force
+from .thrust import thrust_force
 from .triggers import EVENT_CLOSE, EVENT_END, mu_planes, phase_logic, planes_needed
 from .types import (
     N_ANCHORS,
@@ -314,16 +315,20 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     pj = tile[b, j]
                     xj = _x(pj)
                     vj = _v(pj)
-                    # the pose rows (the same for every thread: broadcast reads), used only inside
-                    # the target's bounding sphere
-                    pa = ptile[2 * kp]
-                    pb = ptile[2 * kp + 1]
-                    rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
-                    spin_n = wp.vec3(pb[3], pb[4], pb[5])
-                    th = ftile[teth_row]
-                    u = utile[wp.max(j - m.n_knots, 0)]
-                    f = local_force_with(m, j, phase, xj, vj, wp.vec3(th[0], th[1], th[2]), u, center,
-                                         rot_n, spin_n)
+                    # local_force's terms in its order, each read from shared memory only where it
+                    # applies: the tether (its node), the thrust (MUs), contact (near the target; the
+                    # pose rows are the same for every thread: broadcast reads)
+                    f = wp.vec3(0.0)
+                    if j == m.tether_node:
+                        th = ftile[teth_row]
+                        f = f + wp.vec3(th[0], th[1], th[2])
+                    if j >= m.n_knots:
+                        f = f + thrust_force(phase, utile[j - m.n_knots])
+                    if near_target(m, xj, center):
+                        pa = ptile[2 * kp]
+                        pb = ptile[2 * kp + 1]
+                        rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
+                        f = f + contact_term(m, j, xj, vj, center, rot_n, wp.vec3(pb[3], pb[4], pb[5]))
                     # the lanes in the reference kernels' slot order (own lanes, then incoming lanes):
                     # an incoming link's force is the negated force its owner evaluated, bit for bit
                     # the force evaluated from j's side; a padding lane (-1) is not added

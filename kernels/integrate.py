@@ -26,33 +26,35 @@ def tether_force(m: ModelData, xi: wp.vec3, vi: wp.vec3):
 
 
 @wp.func
-def local_force_with(m: ModelData, i: int, phase: int, xi: wp.vec3, vi: wp.vec3, tether: wp.vec3,
-                     thrust: wp.vec3, center: wp.vec3, rot: wp.mat33, spin: wp.vec3):
-    """``local_force`` with the tether's force on node i (``tether_force``) given: the fused kernel
-    evaluates it on another thread."""
-    f = wp.vec3(0.0)
-    if i == m.tether_node:
-        f = f + tether
-    if i >= m.n_knots:
-        f = f + thrust_force(phase, thrust)
+def near_target(m: ModelData, xi: wp.vec3, center: wp.vec3):
+    """Whether a node at xi can touch the target at ``center``: contact on and inside its bounding
+    sphere (``contact_term`` and the node data it reads are needed only then)."""
     r = xi - center
-    if m.contact_on != 0 and wp.dot(r, r) < m.bound_radius * m.bound_radius:  # the node data read only here
-        f = f + contact_force(xi, vi, m.radius[i], m.inv_mass[i], m.friction[i], m.contact_c[i],
-                              center, rot, spin, m.cyl_radius, m.cyl_half,
-                              m.bound_radius, m.k_contact, m.friction_v, m.dt)
-    return f
+    return m.contact_on != 0 and wp.dot(r, r) < m.bound_radius * m.bound_radius
+
+
+@wp.func
+def contact_term(m: ModelData, i: int, xi: wp.vec3, vi: wp.vec3, center: wp.vec3, rot: wp.mat33,
+                 spin: wp.vec3):
+    """Contact force on node i against the target at ``center`` with pose (rot, spin)."""
+    return contact_force(xi, vi, m.radius[i], m.inv_mass[i], m.friction[i], m.contact_c[i], center, rot,
+                         spin, m.cyl_radius, m.cyl_half, m.bound_radius, m.k_contact, m.friction_v, m.dt)
 
 
 @wp.func
 def local_force(m: ModelData, i: int, phase: int, xi: wp.vec3, vi: wp.vec3, thrust: wp.vec3,
                 center: wp.vec3, rot: wp.mat33, spin: wp.vec3):
-    """The forces on node i that need no other node's state: tether, thrust (``thrust``: the MU's
-    control vector), contact against the target at ``center`` with pose (rot, spin) (read only
-    inside the target's bounding sphere)."""
-    ft = wp.vec3(0.0)
+    """The forces on node i that need no other node's state, summed in this order (the fused kernel
+    sums the same terms in the same order): tether, thrust (``thrust``: the MU's control vector),
+    contact against the target at ``center`` with pose (rot, spin) (only near the target)."""
+    f = wp.vec3(0.0)
     if i == m.tether_node:
-        ft = tether_force(m, xi, vi)
-    return local_force_with(m, i, phase, xi, vi, ft, thrust, center, rot, spin)
+        f = f + tether_force(m, xi, vi)
+    if i >= m.n_knots:
+        f = f + thrust_force(phase, thrust)
+    if near_target(m, xi, center):
+        f = f + contact_term(m, i, xi, vi, center, rot, spin)
+    return f
 
 
 @wp.func
