@@ -130,7 +130,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
     phase_row = rows + PHASE_LANE  # the step's phase and whether the world stops here
     mat = wp.types.matrix(shape=(npt, 3), dtype=float)
     ivec = wp.types.vector(length=npt, dtype=int)
-    vown = wp.types.vector(length=9, dtype=float)
+    vown = wp.types.vector(length=9, dtype=float)  # a force-tile row: a node's two lane forces
     chunk = min(POSE_CHUNK, threads // 2)  # steps of pose per load: one row per thread
     prows = 2 * chunk  # pose tile rows
     teth_lane = TETHER_LANE
