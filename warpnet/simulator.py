@@ -349,10 +349,11 @@ class Simulator:
                 if bar is not None:
                     with bar_lock:
                         bar.update(K)
-                if b.done():
+                frozen = b.frozen()  # one read of the phases per launch, for both uses
+                if frozen.all():
                     break
                 if scorer is not None:
-                    b.prescore(scorer)
+                    b.prescore(scorer, frozen)
             t1 = time.perf_counter()
             if bar is not None:
                 with bar_lock:
@@ -456,15 +457,20 @@ class Batch:
             self._graphs[key] = cap.graph
         return self._graphs[key]
 
+    def frozen(self) -> np.ndarray:
+        """Which worlds are frozen (finished: their state is final), (n,) bool."""
+        return self.wd.phase.numpy() == _types.PHASE_FROZEN
+
     def done(self) -> bool:
         """Every world is frozen."""
-        return bool(np.all(self.wd.phase.numpy() == _types.PHASE_FROZEN))
+        return bool(self.frozen().all())
 
-    def prescore(self, executor) -> None:
+    def prescore(self, executor, frozen: np.ndarray | None = None) -> None:
         """Start the convex hulls of the worlds frozen since the last call (their state is final) on
         ``executor``, in groups of at least a tenth of the batch (each group copies the positions back);
-        ``results()`` then waits for them instead of computing them."""
-        new = (self.wd.phase.numpy() == _types.PHASE_FROZEN) & ~self._prescored
+        ``results()`` then waits for them instead of computing them. ``frozen``: ``frozen()`` if the
+        caller has just read it."""
+        new = (self.frozen() if frozen is None else frozen) & ~self._prescored
         if new.sum() < max(1, self.n // 10):
             return
         idx = np.flatnonzero(new)
