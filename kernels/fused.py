@@ -140,7 +140,8 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                module_options={"fast_math": fast_math})
     def rollout_fused(m: ModelData, wd: WorldData, s: State, att: Attitude, n_steps: int):
         w, t = wp.tid()
-        world = t >= wl0
+        node = t < wl0  # a node thread (else one of the two extra warps)
+        world = t >= wl0 and t < wl0 + 32  # the world warp
         lane = t - wl0
         phase = wd.phase[w]
         if phase == PHASE_DONE:
@@ -182,7 +183,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
         for r in range(npt):
             j = t + r * tn
             slot[r] = -1
-            if j < n_nodes and not world:
+            if j < n_nodes and node:
                 C[r] = s.xc[w, j]
                 slot[r] = m.anchor_slot[j]
         tile = wp.tile_zeros(shape=(2, rows), dtype=vec6, storage="shared")
@@ -211,7 +212,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
             j = t + r * tn
             xr = wp.vec3(0.0)
             vr = wp.vec3(0.0)
-            if j < n_nodes and not world:
+            if j < n_nodes and node:
                 xr = s.x[w, j]
                 vr = s.v[w, j]
                 if flagged == 0:
@@ -225,7 +226,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                         if m.snap_step[ks] == step:
                             wd.snap[w, ks, j] = xr
             wp.tile_scatter_masked(tile, 0, wp.min(j, rows - 1),
-                                   vec6(xr[0], xr[1], xr[2], vr[0], vr[1], vr[2]), j < n_nodes and not world)
+                                   vec6(xr[0], xr[1], xr[2], vr[0], vr[1], vr[2]), j < n_nodes and node)
         cur = int(0)  # noqa: UP018 (the tile buffer holding the current state)
         for k in range(n_steps):
             b = k % 2
@@ -238,7 +239,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     pv = att.pose[w, wp.min(k + t / 2, n_steps), t % 2]
                 wp.tile_scatter_masked(ptile, wp.min(t, prows - 1), pv, t < prows)
             fo = vown()
-            if world and lane < 32:
+            if world:
                 # the phase machine on the MU rows (the MU heights only while a trigger plane can fire),
                 # the divergence flag (read at steps n = 0 mod BAD_EVERY) and the closing segments: the
                 # node warps read the results after the barrier
@@ -286,7 +287,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
             # each link once, by its owner (model._lanes): the forces of a node's two lanes
             for r in range(npt):
                 j = t + r * tn
-                if j < n_nodes and not world:
+                if j < n_nodes and node:
                     pj = tile[b, j]
                     ids = itile[j]
                     lc = ltile[j]
@@ -296,10 +297,10 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     l1 = link_force(_x(pj), _v(pj), _x(p1), _v(p1), lc[3], lc[4], lc[5])
                     fo = vown(l0[0], l0[1], l0[2], l1[0], l1[1], l1[2], 0.0, 0.0, 0.0)
                 row = j
-                if world:
+                if not node:
                     row = rows + lane
                 wp.tile_scatter_masked(ftile, wp.min(row, frows - 1), fo,
-                                       (j < n_nodes and not world) or (world and r == 0))
+                                       (j < n_nodes and node) or (not node and r == 0))
             # what the world warp decided for this step
             pr = ftile[phase_row]
             phase = int(pr[0])
@@ -311,7 +312,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
             VN = mat()
             for r in range(npt):
                 j = t + r * tn
-                if j < n_nodes and not world:
+                if j < n_nodes and node:
                     pj = tile[b, j]
                     xj = _x(pj)
                     vj = _v(pj)
@@ -359,12 +360,12 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     my_bad = my_bad | bad
             if my_bad != 0 and step % BAD_EVERY == BAD_EVERY // 2:
                 wd.bad[w] = 1
-            if world and lane < 32 and (step + 1) % BAD_EVERY == 0:
+            if world and (step + 1) % BAD_EVERY == 0:
                 flag_next = wd.bad[w]  # acted on at the next step: published at n = BAD_EVERY/2
             for r in range(npt):
                 j = t + r * tn
                 wp.tile_scatter_masked(tile, 1 - b, wp.min(j, rows - 1), vec6(
-                    XN[r][0], XN[r][1], XN[r][2], VN[r][0], VN[r][1], VN[r][2]), j < n_nodes and not world)
+                    XN[r][0], XN[r][1], XN[r][2], VN[r][0], VN[r][1], VN[r][2]), j < n_nodes and node)
             cur = 1 - b
             step = step + 1
         # write back: a DONE world's tile holds its final state, so it ends FROZEN
@@ -372,7 +373,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
             phase = PHASE_FROZEN
         for r in range(npt):
             j = t + r * tn
-            if j < n_nodes and not world:
+            if j < n_nodes and node:
                 pj = tile[cur, j]
                 s.x[w, j] = _x(pj)
                 s.v[w, j] = _v(pj)
