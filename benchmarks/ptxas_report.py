@@ -33,15 +33,17 @@ def _ptx(npt: int, out: Path) -> Path:
     return Path(paths[0])
 
 
-def _assemble(ptx: str, work: Path) -> str:
+def _assemble(ptx: str, work: Path, *flags: str) -> str:
+    """ptxas -v on ``ptx`` (into work/k.cubin, with extra ``flags``); returns ptxas's report."""
     src = work / "k.ptx"
     src.write_text(ptx)
-    run = subprocess.run(["ptxas", "-arch=sm_90", "-O3", "-v", str(src), "-o", str(work / "k.cubin")],
+    run = subprocess.run(["ptxas", "-arch=sm_90", "-O3", "-v", *flags, str(src), "-o", str(work / "k.cubin")],
                          capture_output=True, text=True)
     text = run.stdout + run.stderr
     found = re.search(r"Unsupported \.version (\S+); current version is '(\S+)'", text)
     if found:  # NVRTC may be newer than the local ptxas: declare the version ptxas knows
-        return _assemble(re.sub(r"^\.version \S+", f".version {found.group(2)}", ptx, flags=re.M), work)
+        return _assemble(re.sub(r"^\.version \S+", f".version {found.group(2)}", ptx, flags=re.M), work,
+                         *flags)
     return text
 
 

@@ -22,7 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .ptxas_report import _ptx
+from .ptxas_report import _assemble, _ptx
 
 
 def _nvdisasm() -> str | None:
@@ -43,11 +43,8 @@ def report(npt: int, work: Path, every_line: bool = False) -> None:
 
     wp.config.lineinfo = True
     ptx = _ptx(npt, work).read_bytes().replace(b"\0", b"").decode()
-    ptx = re.sub(r"^\.version \S+", ".version 9.0", ptx, flags=re.M)  # what the local ptxas reads
-    (work / "k.ptx").write_text(ptx)
-    run = subprocess.run(["ptxas", "-arch=sm_90", "-O3", "-v", "-lineinfo", str(work / "k.ptx"), "-o",
-                          str(work / "k.cubin")], capture_output=True, text=True)
-    print(" ".join(re.findall(r"Used \d+ registers|\d+ bytes stack frame", run.stdout + run.stderr)))
+    text = _assemble(ptx, work, "-lineinfo")
+    print(" ".join(re.findall(r"Used \d+ registers|\d+ bytes stack frame", text)))
     sass = subprocess.run([_nvdisasm(), "-gi", "-c", str(work / "k.cubin")], capture_output=True,
                           text=True).stdout
     src_path = Path(__file__).resolve().parent.parent / "kernels" / "fused.py"
