@@ -71,7 +71,11 @@ def report(npt: int, work: Path, every_line: bool = False) -> None:
         text = src[n - 1].strip()[:64] if 0 < n <= len(src) else "(no line)"
         top = ", ".join(f"{k} {v}" for k, v in ops[n].most_common(4))
         print(f"{n:4d} {count[n]:5d}  {text:64s}  {top}")
-    print(f"step loop (lines {lo}-{hi}): {sum(count.values())} instructions")
+    total = collections.Counter()
+    for c in ops.values():
+        total.update(c)
+    print(f"step loop (lines {lo}-{hi}): {sum(count.values())} instructions, local memory (spills) "
+          f"LDL {total['LDL']} STL {total['STL']}, shared LDS {total['LDS']} STS {total['STS']}, BAR {total['BAR']}")
 
 
 def main(argv=None) -> int:

@@ -35,7 +35,7 @@ machine, closing ring, target attitude) runs on one thread per world. Here:
 
 The physics is the same functions as ``integrate`` and ``triggers`` (``tether_force``,
 ``thrust_force``, ``near_target``, ``contact_term``, ``link_force``, ``segment_law``,
-``segment_update``, ``phase_logic``, ``euler_update``, ``rotation_step``) in the same order, so
+``segment_update``, ``phase_logic``, ``euler_scaled``, ``rotation_step``) in the same order, so
 every world that does not diverge agrees with the reference kernels bit for bit (tests/test_fused.py
 on the CPU; ``python -m benchmarks -k kernel_parity`` on a GPU). With ``integrator.fast_math`` the
 CUDA build uses approximate float32 sqrt and division instead.
@@ -48,7 +48,7 @@ import functools
 import warp as wp
 
 from .closing import segment_law, segment_update
-from .integrate import contact_term, euler_update, near_target, tether_force
+from .integrate import contact_term, euler_scaled, near_target, tether_force
 from .target import pose_f32, rotation_step
 from .threads import link_force
 from .thrust import thrust_force
@@ -124,13 +124,15 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
     threads = tn + 64  # the node warps, the world warp and the tether warp
     wl0 = tn  # the world warp, then the tether warp: the two warps that own no node
     rows = npt * tn  # state tile rows (nodes, padded)
-    frows = rows + 64  # force tile rows: one per node, then one per lane of the two extra warps
+    frows = rows + 65  # force tile rows: one per node, one per lane of the two extra warps, a zero row
+    zero_row = frows - 1  # never written: the incoming force of a padding lane
     seg_row = rows  # + s: the force of closing segment s on its first anchor (world lane s)
     teth_row = rows + TETHER_LANE  # the tether's force on its node
     phase_row = rows + PHASE_LANE  # the step's phase and whether the world stops here
     mat = wp.types.matrix(shape=(npt, 3), dtype=float)
     ivec = wp.types.vector(length=npt, dtype=int)
-    vown = wp.types.vector(length=9, dtype=float)  # a force-tile row: a node's two lane forces
+    fvec = wp.types.vector(length=npt, dtype=float)
+    vown = wp.types.vector(length=6, dtype=float)  # a force-tile row: a node's two lane forces
     chunk = min(POSE_CHUNK, threads // 2)  # steps of pose per load: one row per thread
     prows = 2 * chunk  # pose tile rows
     teth_lane = TETHER_LANE
@@ -180,16 +182,20 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
         # this thread's nodes: (x, v) live in the tile, the Kahan compensations in registers
         C = mat()
         slot = ivec()  # ring slot of each of this thread's nodes (-1: not an anchor)
+        dtm = fvec()  # dt / m of each of this thread's nodes
         for r in range(npt):
             j = t + r * tn
             slot[r] = -1
             if j < n_nodes and node:
                 C[r] = s.xc[w, j]
                 slot[r] = m.anchor_slot[j]
+                dtm[r] = m.inv_mass[j] * m.dt
         tile = wp.tile_zeros(shape=(2, rows), dtype=vec6, storage="shared")
         ftile = wp.tile_zeros(shape=(frows,), dtype=vown, storage="shared")
         # the lanes of each node (model._lanes), read once per launch: the other ends of its own links
-        # and the owners of its incoming links (itile), its own links' rest length, k, c (ltile)
+        # and the owners of its incoming links (itile), its own links' rest length, k, c (ltile). A
+        # padding lane needs no test in the step: its own link joins the node to itself (zero length,
+        # zero force) and its incoming force is read from the zero row
         itile = wp.tile_zeros(shape=(rows,), dtype=wp.vec4i, storage="shared")
         ltile = wp.tile_zeros(shape=(rows,), dtype=vec6, storage="shared")
         # the MUs' control vectors, and the target pose of the next POSE_CHUNK steps (rotation rows
@@ -199,8 +205,13 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
         for r in range(npt):
             j = t + r * tn
             jj = wp.min(j, n_nodes - 1)
-            wp.tile_scatter_masked(itile, wp.min(j, rows - 1), wp.vec4i(
-                m.own_other[jj, 0], m.own_other[jj, 1], m.in_src[jj, 0], m.in_src[jj, 1]), j < n_nodes)
+            lanes = wp.vec4i(m.own_other[jj, 0], m.own_other[jj, 1], m.in_src[jj, 0], m.in_src[jj, 1])
+            for s_ in range(2):
+                if lanes[s_] < 0:
+                    lanes[s_] = jj
+                if lanes[2 + s_] < 0:
+                    lanes[2 + s_] = zero_row
+            wp.tile_scatter_masked(itile, wp.min(j, rows - 1), lanes, j < n_nodes)
             wp.tile_scatter_masked(ltile, wp.min(j, rows - 1), vec6(
                 m.own_rest[jj, 0], m.own_k[jj, 0], m.own_c[jj, 0], m.own_rest[jj, 1], m.own_k[jj, 1],
                 m.own_c[jj, 1]), j < n_nodes)
@@ -291,15 +302,15 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     pj = tile[b, j]
                     ids = itile[j]
                     lc = ltile[j]
-                    p0 = tile[b, wp.max(ids[0], 0)]
+                    p0 = tile[b, ids[0]]
                     l0 = link_force(_x(pj), _v(pj), _x(p0), _v(p0), lc[0], lc[1], lc[2])
-                    p1 = tile[b, wp.max(ids[1], 0)]
+                    p1 = tile[b, ids[1]]
                     l1 = link_force(_x(pj), _v(pj), _x(p1), _v(p1), lc[3], lc[4], lc[5])
-                    fo = vown(l0[0], l0[1], l0[2], l1[0], l1[1], l1[2], 0.0, 0.0, 0.0)
+                    fo = vown(l0[0], l0[1], l0[2], l1[0], l1[1], l1[2])
                 row = j
                 if not node:
                     row = rows + lane
-                wp.tile_scatter_masked(ftile, wp.min(row, frows - 1), fo,
+                wp.tile_scatter_masked(ftile, wp.min(row, zero_row - 1), fo,
                                        (j < n_nodes and node) or (not node and r == 0))
             # what the world warp decided for this step
             pr = ftile[phase_row]
@@ -332,19 +343,16 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                         f = f + contact_term(m, j, xj, vj, center, rot_n, wp.vec3(pb[3], pb[4], pb[5]))
                     # the lanes in the reference kernels' slot order (own lanes, then incoming lanes):
                     # an incoming link's force is the negated force its owner evaluated, bit for bit
-                    # the force evaluated from j's side; a padding lane (-1) is not added
+                    # the force evaluated from j's side; a padding lane adds a zero force (the sum is
+                    # then the same as the reference kernels', which skip it)
                     ids = itile[j]
                     lf = ftile[j]
-                    if ids[0] >= 0:
-                        f = f + wp.vec3(lf[0], lf[1], lf[2])
-                    if ids[1] >= 0:
-                        f = f + wp.vec3(lf[3], lf[4], lf[5])
-                    q0 = ftile[wp.max(ids[2], 0)]
-                    if ids[2] >= 0:
-                        f = f - wp.vec3(q0[0], q0[1], q0[2])
-                    q1 = ftile[wp.max(ids[3], 0)]
-                    if ids[3] >= 0:
-                        f = f - wp.vec3(q1[3], q1[4], q1[5])
+                    f = f + wp.vec3(lf[0], lf[1], lf[2])
+                    f = f + wp.vec3(lf[3], lf[4], lf[5])
+                    q0 = ftile[ids[2]]
+                    f = f - wp.vec3(q0[0], q0[1], q0[2])
+                    q1 = ftile[ids[3]]
+                    f = f - wp.vec3(q1[3], q1[4], q1[5])
                     if closing and slot[r] >= 0:
                         # summed as in closing.closing_force (previous segment, then own), so that the
                         # rounding is the same; the previous segment's force on this end is the negated
@@ -353,7 +361,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                         po = ftile[seg_row + slot[r]]
                         fp = -wp.vec3(pp[0], pp[1], pp[2])
                         f = f + (fp + wp.vec3(po[0], po[1], po[2]))
-                    xn, vn, cn, bad = euler_update(m, j, xj, vj, C[r], f)
+                    xn, vn, cn, bad = euler_scaled(m, xj, vj, C[r], f, dtm[r])
                     XN[r] = xn
                     VN[r] = vn
                     C[r] = cn

@@ -88,7 +88,14 @@ def node_force(m: ModelData, wd: WorldData, w: int, i: int, phase: int, xi: wp.v
 def euler_update(m: ModelData, i: int, xi: wp.vec3, vi: wp.vec3, ci: wp.vec3, f: wp.vec3):
     """Semi-implicit Euler with a Kahan-compensated position sum. Returns (x', v', c', bad), bad = 1
     for a non-finite or too-fast node."""
-    vn = vi + f * (m.inv_mass[i] * m.dt)
+    return euler_scaled(m, xi, vi, ci, f, m.inv_mass[i] * m.dt)
+
+
+@wp.func
+def euler_scaled(m: ModelData, xi: wp.vec3, vi: wp.vec3, ci: wp.vec3, f: wp.vec3, dt_m: float):
+    """``euler_update`` with the node's dt / m (``dt_m`` = inv_mass * dt, the same float32 product)
+    given: the fused kernel computes it once per launch."""
+    vn = vi + f * dt_m
     y = vn * m.dt - ci
     xn = xi + y
     bad = int(0)  # noqa: UP018 (Warp: a dynamic variable)
