@@ -75,7 +75,8 @@ def report(npt: int, work: Path, every_line: bool = False) -> None:
     for c in ops.values():
         total.update(c)
     print(f"step loop (lines {lo}-{hi}): {sum(count.values())} instructions, local memory (spills) "
-          f"LDL {total['LDL']} STL {total['STL']}, shared LDS {total['LDS']} STS {total['STS']}, BAR {total['BAR']}")
+          f"LDL {total['LDL']} STL {total['STL']}, shared LDS {total['LDS']} STS {total['STS']}, "
+          f"BAR {total['BAR']}")
 
 
 def main(argv=None) -> int:
