@@ -122,7 +122,9 @@ def rollout_reference(rec, device, repeats, quick):
 
 @benchmark("steps_reference")
 def steps_reference(rec, device, repeats, quick):
-    """Stepping throughput of the reference net over 2,000 free-flight steps (no contact), with spread."""
+    """Stepping throughput of the reference net over 2,000 free-flight steps from t = 0.2 s, with spread:
+    the packed net, whose threads are all slack (the cheapest phase of a capture; rollout_phases has
+    the rate by phase, rollout_reference over whole captures)."""
     sim = _sim(device)
     sim.warmup()
     if device == "cpu":
@@ -141,6 +143,47 @@ def steps_reference(rec, device, repeats, quick):
             rates.append(n * 2000 * sim.model.n_knots / (time.perf_counter() - t0))
         rec.add(f"knot_steps_per_s[n={n}]", float(np.median(rates)), "1/s", n=n, device=sim.device,
                 spread=[float(min(rates)), float(max(rates))], repeats=repeats)
+
+
+@benchmark("rollout_phases")
+def rollout_phases(rec, device, repeats, quick):
+    """Where a batch of whole captures spends its time: stepping rate and wall time by phase (free
+    flight, thrust, closing), from 1,000-step chunks timed one by one (each starts with a read of the
+    phases, so the chunks are synchronised)."""
+    from kernels.types import PHASE_CLOSING, PHASE_DONE, PHASE_FREE, PHASE_THRUST
+
+    sim = _sim(device)
+    sim.warmup()
+    n = batch_sizes([2] if device == "cpu" or quick else [2500])[0]
+    b = sim.batch(np.hstack([_targets(n), np.tile(_controls_mean(), (n, 1))]))
+    K = sim.cfg.integrator.steps_per_launch
+    names = {PHASE_FREE: "free", PHASE_THRUST: "thrust", PHASE_CLOSING: "closing"}
+    wall = {k: 0.0 for k in (*names.values(), "mixed")}
+    knots = dict.fromkeys(wall, 0.0)
+    chunks = []
+    while True:
+        ph = b.wd.phase.numpy()
+        live = ph < PHASE_DONE
+        if not live.any():
+            break
+        counts = {v: int((ph == k).sum()) for k, v in names.items()}
+        top = max(counts, key=counts.get)
+        key = top if counts[top] >= 0.9 * live.sum() else "mixed"
+        t0 = time.perf_counter()
+        b.advance(K)
+        b.done()
+        dt = time.perf_counter() - t0
+        wall[key] += dt
+        knots[key] += float(live.sum()) * K * sim.model.n_knots
+        chunks.append([b.steps - K, int(live.sum()), counts["free"], counts["thrust"], counts["closing"], dt])
+    rec.add(f"chunks[n={n}]", len(chunks), "", n=n, device=sim.device,
+            columns=["first step", "live worlds", "free", "thrust", "closing", "wall s"], chunks=chunks)
+    for key in wall:
+        if wall[key] > 0:
+            rec.add(f"{key}_wall_s[n={n}]", wall[key], "s", n=n, device=sim.device,
+                    note="chunks where >= 90 % of the live worlds are in this phase")
+            rec.add(f"{key}_knot_steps_per_s[n={n}]", knots[key] / wall[key], "1/s", n=n, device=sim.device,
+                    note="worlds finishing inside a chunk counted for the whole chunk")
 
 
 def _controls_mean():

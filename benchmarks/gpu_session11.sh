@@ -10,6 +10,10 @@
 #   e: stepping of v9.1 and the working tree (v9.2), IEEE and fast math; parity of v9.2
 #   c: whole captures of 2,500 (v9.1 against the working tree)
 #   d: the 2,500-run study, the PPO batch and the 20,000-run study (the working tree)
+#   f: time by phase and whole captures of 2,500: v9.2 (.devv92: git archive f65f072 ..., as .devv91)
+#      against the working tree
+#   g: time by phase with each 1,000-step chunk recorded, and free-flight stepping at 2,500 and 10,000
+#      worlds (the working tree)
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu11}; mkdir -p "$OUT"; export OUT
@@ -33,6 +37,13 @@ case "$PART" in
      WARPNET_FUSED_WPB=2 steps v10w2 10000 new; WARPNET_FUSED_WPB=2 parity v10w2 new ;;
   e) FMS="0 1" steps v91 10000 tree .devv91; FMS="0 1" steps v92 10000 new; parity v92 new ;;
   c) rollout v91 2500 tree .devv91; rollout v92 2500 new ;;
+  f) for t in v92 v93; do
+       if [ $t = v93 ]; then r=new; else r="tree .devv92"; fi
+       echo "$t phases"; BENCH_SIZES=2500 $r timeout 200 $B -k rollout_phases --out "$OUT/${t}_phases.json" 2>&1 | q | grep phases
+       rollout $t 2500 $r
+     done ;;
+  g) BENCH_SIZES=2500 new timeout 200 $B -k rollout_phases --out "$OUT/v93_phases_chunks.json" 2>&1 | q | grep phases
+     steps v93 2500,10000 new ;;
   d) new timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed.json" 2>&1 | q | grep "wall"
      rm -rf "$OUT"/saltelli_fixed_M500
      new timeout 100 $B -k ppo_batch --out "$OUT/ppo_batch.json" 2>&1 | q | grep "wall\|diverged"

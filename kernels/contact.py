@@ -70,6 +70,13 @@ def contact_force(
     # cheap reject: outside the bounding sphere of the cylinder, no contact
     if wp.dot(r, r) < bound_radius * bound_radius:
         pb = wp.transpose(rot) @ r
+        # second reject, in the body frame: contact needs rho - R < node_radius and |z| - half <
+        # node_radius (the SDF is at least the larger of the two); the 1 mm margin keeps every case the
+        # full test accepts despite rounding, so results are the same as without this test
+        reach_r = cyl_radius + node_radius + 1.0e-3
+        reach_z = cyl_half + node_radius + 1.0e-3
+        if pb[0] * pb[0] + pb[1] * pb[1] >= reach_r * reach_r or wp.abs(pb[2]) >= reach_z:
+            return f
         sdf, gb = cylinder_sdf(pb, cyl_radius, cyl_half)
         pen = node_radius - sdf
         if pen > 0.0:

@@ -130,3 +130,39 @@ def test_sliding_friction_matches_coulomb_closed_form():
     # the cap tilts by < 0.5 deg over the window at 1 deg/s (cos error < 1e-4) and the surface
     # drifts at < 0.1 m/s: both well inside 2 %
     assert abs(a_fit - a_exact) < 0.02 * abs(a_exact)
+
+
+
+def test_body_frame_reject_keeps_every_contact():
+    # contact_force returns early where rho or |z| rules contact out (with a 1 mm margin); every point
+    # the full SDF test puts in contact must still get its force and every other point none, also for
+    # points hugging the contact and reject bounds (side, caps, rims), in a rotated target frame. At
+    # rest against a still target the force is k pen along the normal: nonzero exactly in contact.
+    from kernels.contact import contact_force
+
+    @wp.kernel
+    def forces(x: wp.array(dtype=wp.vec3), rn: float, rot: wp.mat33, out: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        out[i] = contact_force(x[i], wp.vec3(0.0), rn, 1.0 / 0.002, 0.15, 0.5, wp.vec3(0.0), rot,
+                               wp.vec3(0.0), R, H, 6.0, 1.0e5, 0.01, 1.0e-4)
+
+    wp.init()
+    rn = 0.007
+    rng = np.random.default_rng(4)
+    n = 4000
+    t = rng.uniform(0, 2 * np.pi, n)
+    rho = np.concatenate([R + rn + rng.uniform(-3e-3, 3e-3, n // 2), rng.uniform(0, R + 0.02, n // 2)])
+    z = np.concatenate([rng.uniform(-H - 0.02, H + 0.02, n // 2),
+                        rng.choice([-1, 1], n // 2) * (H + rn + rng.uniform(-3e-3, 3e-3, n // 2))])
+    a, b = rho - R, np.abs(z) - H  # the exact SDF (float64)
+    d = np.where((a > 0) & (b > 0), np.hypot(a, b), np.maximum(a, b))
+    keep = np.abs(d - rn) > 1e-5  # clear of the contact bound by far more than float32 rounding
+    body = np.column_stack([rho * np.cos(t), rho * np.sin(t), z])[keep]
+    c, s = math.cos(0.7), math.sin(0.7)
+    rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])  # body -> inertial
+    out = wp.zeros(len(body), dtype=wp.vec3)
+    wp.launch(forces, dim=len(body), inputs=[wp.array((body @ rot.T).astype(np.float32), dtype=wp.vec3), rn,
+                                             wp.mat33(*rot.astype(np.float32).ravel()), out])
+    touching = d[keep] < rn
+    assert touching.sum() > 500 and (~touching).sum() > 500
+    np.testing.assert_array_equal(np.linalg.norm(out.numpy(), axis=1) > 0, touching)

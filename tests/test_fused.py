@@ -160,3 +160,18 @@ def test_fused_contact_reproduces_reference_kernels(cpu_blocks, npt):
     # contact acted: the knots over the cap (radius 1.95 m) were stopped, not only slowed by threads
     over = np.linalg.norm(xa[:, :121, :2] - scen[:, None, :2], axis=-1) < 1.5
     assert np.all(va[:, :121, 2][over] > -0.5)
+
+
+def test_warmup_loads_the_modules_the_launches_use(cpu_blocks):
+    # Warp builds a module per block size; warmup() must load the fused kernel's and the attitude
+    # kernel's at the block sizes launch_fused uses, so that the first run compiles nothing
+    from kernels import fused
+
+    sim = warpnet.Simulator(warpnet.small().replace(integrator={"kernel": "fused"}), device="cpu")
+    sim.warmup()
+    mods = [fused.fused_kernel(sim.model.n_nodes, sim._nodes_per_thread(), False).module,
+            wp.get_module("kernels.fused")]
+    before = [set(m.execs) for m in mods]
+    b = sim.batch(sim.scenarios(random_scenarios(1, seed=3)))
+    b.advance(4)
+    assert [set(m.execs) for m in mods] == before

@@ -154,10 +154,11 @@ class Simulator:
         t0 = time.perf_counter()
         wp.load_module(_integrate, device=self.device)
         if self.kernel == "fused":
-            k = _fused.fused_kernel(self.model.n_nodes, self._nodes_per_thread(),
-                                    self.cfg.integrator.fast_math)
-            wp.load_module(k.module, device=self.device)
-            wp.load_module(_fused, device=self.device)
+            # Warp builds a module per block size: load the ones the launches use (launch_fused)
+            npt = self._nodes_per_thread()
+            k = _fused.fused_kernel(self.model.n_nodes, npt, self.cfg.integrator.fast_math)
+            wp.load_module(k.module, device=self.device, block_dim=_fused.block_dim(self.model.n_nodes, npt))
+            wp.load_module(_fused, device=self.device, block_dim=1)
         return time.perf_counter() - t0
 
     @property
