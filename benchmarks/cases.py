@@ -169,21 +169,65 @@ def rollout_phases(rec, device, repeats, quick):
         counts = {v: int((ph == k).sum()) for k, v in names.items()}
         top = max(counts, key=counts.get)
         key = top if counts[top] >= 0.9 * live.sum() else "mixed"
+        s0 = b.wd.step.numpy().copy()  # (on the CPU numpy() is a view)
         t0 = time.perf_counter()
         b.advance(K)
         b.done()
         dt = time.perf_counter() - t0
+        stepped = int((b.wd.step.numpy() - s0).sum())  # world-steps run in this chunk
         wall[key] += dt
-        knots[key] += float(live.sum()) * K * sim.model.n_knots
-        chunks.append([b.steps - K, int(live.sum()), counts["free"], counts["thrust"], counts["closing"], dt])
+        knots[key] += float(stepped) * sim.model.n_knots
+        chunks.append([b.steps - K, int(live.sum()), counts["free"], counts["thrust"], counts["closing"], dt,
+                       stepped])
     rec.add(f"chunks[n={n}]", len(chunks), "", n=n, device=sim.device,
-            columns=["first step", "live worlds", "free", "thrust", "closing", "wall s"], chunks=chunks)
+            columns=["first step", "live worlds", "free", "thrust", "closing", "wall s", "world-steps"],
+            chunks=chunks)
+    out = os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results"))
+    os.makedirs(out, exist_ok=True)
+    path = phases_plot(chunks, sim.cfg.integrator.dt, sim.model.n_knots, sim.device,
+                       os.path.join(out, f"phases_{device.split(':')[0]}.png"))
+    rec.add("plot", path, "")
     for key in wall:
         if wall[key] > 0:
             rec.add(f"{key}_wall_s[n={n}]", wall[key], "s", n=n, device=sim.device,
                     note="chunks where >= 90 % of the live worlds are in this phase")
-            rec.add(f"{key}_knot_steps_per_s[n={n}]", knots[key] / wall[key], "1/s", n=n, device=sim.device,
-                    note="worlds finishing inside a chunk counted for the whole chunk")
+            rec.add(f"{key}_knot_steps_per_s[n={n}]", knots[key] / wall[key], "1/s", n=n, device=sim.device)
+
+
+def phases_plot(chunks, dt: float, n_knots: int, device: str, path: str) -> str:
+    """Plot of ``rollout_phases``' chunks: stepping rate against simulated time, coloured by the phase
+    most live worlds are in, and the number of live worlds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = np.asarray(chunks, dtype=float)[1:]  # the first chunk may include a compile
+    if c.shape[1] < 7:  # chunks recorded before the world-steps column (session 11): the last chunk,
+        c = c[:-1]      # where worlds finish early, would be counted as whole
+    t, live, wall = c[:, 0] * dt, c[:, 1], c[:, 5]
+    stepped = c[:, 6] if c.shape[1] >= 7 else live * 1000
+    rate = stepped * n_knots / wall
+    phase = np.argmax(c[:, 2:5], axis=1)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, (name, col) in enumerate((("free flight", "tab:blue"), ("thrust", "tab:orange"),
+                                     ("closing", "tab:red"))):
+        m = phase == k
+        ax.plot(t[m], rate[m], ".", color=col, label=name)
+    n = int(c[0, 1]) if len(c) else 0
+    ax.set(xlabel="simulated time of the chunk's first step (s)", ylabel="knot-steps / s",
+           title=f"warpnet: stepping rate through whole captures ({device}, {n} worlds)")
+    ax.set_ylim(bottom=0)
+    ax2 = ax.twinx()
+    ax2.plot(t, live, "k-", lw=0.8, label="live worlds")
+    ax2.set(ylabel="live worlds", ylim=(0, 1.05 * live.max() if len(c) else 1))
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def _controls_mean():
