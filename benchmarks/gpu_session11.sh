@@ -14,6 +14,10 @@
 #      against the working tree
 #   g: time by phase with each 1,000-step chunk recorded, and free-flight stepping at 2,500 and 10,000
 #      worlds (the working tree)
+#   h: v9.3 (.devv93: git archive af4d711 ..., as .devv91) against the working tree (v9.4): whole
+#      captures of 2,500, time by phase, parity (v9.4: the segment split over two lanes of the world
+#      warp; its kernel is saved in benchmarks/results/h100_session11/kernels/fused_v9.4.py.txt)
+#   i: v9.3 against the working tree (v9.5): whole captures of 2,500 (A-B-A), parity
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu11}; mkdir -p "$OUT"; export OUT
@@ -44,6 +48,10 @@ case "$PART" in
      done ;;
   g) BENCH_SIZES=2500 new timeout 200 $B -k rollout_phases --out "$OUT/v93_phases_chunks.json" 2>&1 | q | grep phases
      steps v93 2500,10000 new ;;
+  h) rollout v93 2500 tree .devv93; rollout v94 2500 new; parity v94 new
+     BENCH_SIZES=2500 new timeout 200 $B -k rollout_phases --out "$OUT/v94_phases.json" 2>&1 | q | grep "wall\|knot"
+     rollout v93b 2500 tree .devv93 ;;
+  i) rollout v93 2500 tree .devv93; rollout v95 2500 new; parity v95 new; rollout v93b 2500 tree .devv93 ;;
   d) new timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed.json" 2>&1 | q | grep "wall"
      rm -rf "$OUT"/saltelli_fixed_M500
      new timeout 100 $B -k ppo_batch --out "$OUT/ppo_batch.json" 2>&1 | q | grep "wall\|diverged"

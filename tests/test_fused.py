@@ -16,8 +16,8 @@ def cpu_blocks():
     wp.config.enable_cpu_blocks = old
 
 
-@pytest.mark.parametrize("npt", [1, 2, 3])
-def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt):
+@pytest.mark.parametrize("npt,law", [(1, "winch"), (2, "winch"), (3, "winch"), (1, "constant_force")])
+def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt, law):
     # Same physics functions in the same order: every result, recording and the final state must
     # agree bit for bit. A shortened timeline keeps it fast while covering every phase.
     # planes moved up to z = -4 m (open) and -5 m (close) for Z_D = -40 m, so that the short timeline
@@ -25,7 +25,7 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt):
     # an 11 x 11 net: several nodes per thread fit it with no two closing anchors in one thread
     base = warpnet.small().replace(mission={"t_on": 2.0, "close_timeout": 1.0, "capture_duration": 1.5,
                                             "open_offset": 36.0, "close_offset": -35.0},
-                                   net={"n_side": 11, "side_length": 10.0})
+                                   net={"n_side": 11, "side_length": 10.0}, closing={"law": law})
     scen = random_scenarios(3, seed=5)
     scen[:, 2] = -40.0
     # world 0 never reaches its close plane (-25 m): closed by timeout, its t_end is the step budget's
