@@ -148,86 +148,59 @@ def steps_reference(rec, device, repeats, quick):
 @benchmark("rollout_phases")
 def rollout_phases(rec, device, repeats, quick):
     """Where a batch of whole captures spends its time: stepping rate and wall time by phase (free
-    flight, thrust, closing), from 1,000-step chunks timed one by one (each starts with a read of the
-    phases, so the chunks are synchronised)."""
+    flight, thrust, closing, the tail of the last worlds), from 1,000-step chunks timed one by one
+    (each ends with a read of the worlds' steps, so the chunks are synchronised), with a plot;
+    ``python -m benchmarks.phases`` summarises a stored result the same way."""
     from kernels.types import PHASE_CLOSING, PHASE_DONE, PHASE_FREE, PHASE_THRUST
+
+    from . import phases
 
     sim = _sim(device)
     sim.warmup()
     n = batch_sizes([2] if device == "cpu" or quick else [2500])[0]
     b = sim.batch(np.hstack([_targets(n), np.tile(_controls_mean(), (n, 1))]))
     K = sim.cfg.integrator.steps_per_launch
-    names = {PHASE_FREE: "free", PHASE_THRUST: "thrust", PHASE_CLOSING: "closing"}
-    wall = {k: 0.0 for k in (*names.values(), "mixed")}
-    knots = dict.fromkeys(wall, 0.0)
     chunks = []
+    s0 = b.wd.step.numpy().copy()  # (on the CPU numpy() is a view)
     while True:
         ph = b.wd.phase.numpy()
         live = ph < PHASE_DONE
         if not live.any():
             break
-        counts = {v: int((ph == k).sum()) for k, v in names.items()}
-        top = max(counts, key=counts.get)
-        key = top if counts[top] >= 0.9 * live.sum() else "mixed"
-        s0 = b.wd.step.numpy().copy()  # (on the CPU numpy() is a view)
         t0 = time.perf_counter()
         b.advance(K)
-        b.done()
-        dt = time.perf_counter() - t0
-        stepped = int((b.wd.step.numpy() - s0).sum())  # world-steps run in this chunk
-        wall[key] += dt
-        knots[key] += float(stepped) * sim.model.n_knots
-        chunks.append([b.steps - K, int(live.sum()), counts["free"], counts["thrust"], counts["closing"], dt,
-                       stepped])
-    rec.add(f"chunks[n={n}]", len(chunks), "", n=n, device=sim.device,
-            columns=["first step", "live worlds", "free", "thrust", "closing", "wall s", "world-steps"],
-            chunks=chunks)
+        s1 = b.wd.step.numpy().copy()  # host read: synchronises
+        chunks.append([b.steps - K, int(live.sum()), *(int((ph == k).sum()) for k in
+                                                       (PHASE_FREE, PHASE_THRUST, PHASE_CLOSING)),
+                       time.perf_counter() - t0, int((s1 - s0).sum())])
+        s0 = s1
+    rec.add(f"chunks[n={n}]", len(chunks), "", n=n, device=sim.device, columns=phases.COLUMNS, chunks=chunks)
     out = os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results"))
     os.makedirs(out, exist_ok=True)
-    path = phases_plot(chunks, sim.cfg.integrator.dt, sim.model.n_knots, sim.device,
-                       os.path.join(out, f"phases_{device.split(':')[0]}.png"))
-    rec.add("plot", path, "")
-    for key in wall:
-        if wall[key] > 0:
-            rec.add(f"{key}_wall_s[n={n}]", wall[key], "s", n=n, device=sim.device,
-                    note="chunks where >= 90 % of the live worlds are in this phase")
-            rec.add(f"{key}_knot_steps_per_s[n={n}]", knots[key] / wall[key], "1/s", n=n, device=sim.device)
+    rec.add("plot", phases.plot(chunks, sim.cfg.integrator.dt, sim.model.n_knots, sim.device,
+                                os.path.join(out, f"phases_{device.split(':')[0]}.png")), "")
+    for key, (nc, wall, rate) in phases.summarize(chunks, sim.model.n_knots).items():
+        cfg = {"n": n, "device": sim.device, "chunks": nc, "note": "chunks by benchmarks/phases.py:category"}
+        rec.add(f"{key}_wall_s[n={n}]", wall, "s", **cfg)
+        rec.add(f"{key}_knot_steps_per_s[n={n}]", rate, "1/s", **cfg)
 
 
-def phases_plot(chunks, dt: float, n_knots: int, device: str, path: str) -> str:
-    """Plot of ``rollout_phases``' chunks: stepping rate against simulated time, coloured by the phase
-    most live worlds are in, and the number of live worlds."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    c = np.asarray(chunks, dtype=float)[1:]  # the first chunk may include a compile
-    if c.shape[1] < 7:  # chunks recorded before the world-steps column (session 11): the last chunk,
-        c = c[:-1]      # where worlds finish early, would be counted as whole
-    t, live, wall = c[:, 0] * dt, c[:, 1], c[:, 5]
-    stepped = c[:, 6] if c.shape[1] >= 7 else live * 1000
-    rate = stepped * n_knots / wall
-    phase = np.argmax(c[:, 2:5], axis=1)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for k, (name, col) in enumerate((("free flight", "tab:blue"), ("thrust", "tab:orange"),
-                                     ("closing", "tab:red"))):
-        m = phase == k
-        ax.plot(t[m], rate[m], ".", color=col, label=name)
-    n = int(c[0, 1]) if len(c) else 0
-    ax.set(xlabel="simulated time of the chunk's first step (s)", ylabel="knot-steps / s",
-           title=f"warpnet: stepping rate through whole captures ({device}, {n} worlds)")
-    ax.set_ylim(bottom=0)
-    ax2 = ax.twinx()
-    ax2.plot(t, live, "k-", lw=0.8, label="live worlds")
-    ax2.set(ylabel="live worlds", ylim=(0, 1.05 * live.max() if len(c) else 1))
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="lower left")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+@benchmark("taut_fraction")
+def taut_fraction(rec, device, repeats, quick):
+    """The share of the net's threads that are taut (longer than their natural length) at a few times
+    of a Fixed-Control capture: why ``steps_reference`` (t = 0.2 s, the packed net) is the cheapest
+    phase of a capture."""
+    sim = _sim(device)
+    n = batch_sizes([2])[0]
+    b = sim.batch(np.hstack([_targets(n), np.tile(_controls_mean(), (n, 1))]))
+    L, dt = sim.model.links, sim.cfg.integrator.dt
+    net = np.flatnonzero((L.i < sim.model.n_knots) & (L.j < sim.model.n_knots))  # threads between knots
+    for t in ([0.2, 1.0] if quick else [0.2, 2.0, 5.0, 10.0, 15.0]):
+        b.advance(int(round(t / dt)) - b.steps)
+        x, _ = b.state()
+        d = np.linalg.norm(x[:, L.j[net]] - x[:, L.i[net]], axis=-1)
+        rec.add(f"taut[t={t:g}s]", float((d > L.rest[net]).mean()), "", n=n, device=sim.device,
+                threads=int(len(net)))
 
 
 def _controls_mean():

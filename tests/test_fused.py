@@ -22,7 +22,7 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt, law):
     # agree bit for bit. A shortened timeline keeps it fast while covering every phase.
     # planes moved up to z = -4 m (open) and -5 m (close) for Z_D = -40 m, so that the short timeline
     # crosses both
-    # an 11 x 11 net: several nodes per thread fit it with no two closing anchors in one thread
+    # an 11 x 11 net, at 1-3 nodes per thread
     base = warpnet.small().replace(mission={"t_on": 2.0, "close_timeout": 1.0, "capture_duration": 1.5,
                                             "open_offset": 36.0, "close_offset": -35.0},
                                    net={"n_side": 11, "side_length": 10.0}, closing={"law": law})
@@ -36,7 +36,7 @@ def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt, law):
         integ = {"kernel": kind, "cpu_threads": 1, "nodes_per_thread": npt, "steps_per_launch": 500}
         sim = warpnet.Simulator(base.replace(integrator=integ), device="cpu")
         if kind == "fused":
-            assert sim._nodes_per_thread() == npt  # no two anchors share a thread on this net
+            assert sim._nodes_per_thread() == npt
         # recording steps that do not fall on launch boundaries (every 300 steps; a snapshot at step
         # 12,345): the fused launches are split there (launch_spans)
         dt = base.integrator.dt

@@ -44,7 +44,7 @@ def test_link_lanes_cover_every_link_once(ref):
     # the fused kernel evaluates each link at one end, its owner o, in one of o's two lanes s; the
     # other end p reads the force from lane s of o (its incoming lane s), and the nbr slots are in lane
     # order (own lanes, then incoming lanes) so that both kernel sets sum the same forces in one order
-    assert ref.lanes_ok and ref.n_own == 2 and ref.nbr.shape[1] == 4
+    assert ref.lanes_ok and ref.own_other.shape[1] == 2 and ref.nbr.shape[1] == 4
     seen = set()
     for o in range(ref.n_nodes):
         for s in range(2):

@@ -200,7 +200,6 @@ class NetModel:
         self.lanes_ok = lanes is not None
         nbr = -np.ones((self.n_nodes, width), dtype=np.int32)
         nrest, nk, nc = (np.zeros((self.n_nodes, width)) for _ in range(3))
-        self.n_own = LANES
         self.own_other = -np.ones((self.n_nodes, LANES), dtype=np.int32)
         self.own_rest, self.own_k, self.own_c = (np.zeros((self.n_nodes, LANES)) for _ in range(3))
         self.in_src = -np.ones((self.n_nodes, LANES), dtype=np.int32)
