@@ -22,9 +22,11 @@ def _targets(n: int, seed: int = SEED) -> np.ndarray:
 
 
 def _integrator(**over) -> dict:
-    """Integrator options from the environment (WARPNET_KERNEL, WARPNET_FUSED_NPT, WARPNET_FAST_MATH:
-    tuning runs), then ``over``."""
+    """Integrator options from the environment (WARPNET_KERNEL, WARPNET_FUSED_NPT, WARPNET_FAST_MATH,
+    WARPNET_SHARED_PREFIX: tuning runs and same-run baselines), then ``over``."""
     opts = {"kernel": os.environ.get("WARPNET_KERNEL", "auto")}
+    if os.environ.get("WARPNET_SHARED_PREFIX"):
+        opts["shared_prefix"] = os.environ["WARPNET_SHARED_PREFIX"] == "1"
     if os.environ.get("WARPNET_FUSED_NPT"):
         opts["nodes_per_thread"] = int(os.environ["WARPNET_FUSED_NPT"])
     if os.environ.get("WARPNET_FAST_MATH"):
@@ -64,19 +66,29 @@ def _rollout(rec, sim, n, repeats, label="rollout"):
     import warpnet
 
     t = _targets(n)
-    walls, steps, scores = [], [], []
+    walls, steps, scores, prefix = [], [], [], []
     for _ in range(repeats):
+        sim.forget_prefix()  # every repeat steps its own shared prefix
         res = sim.run(t, controller=warpnet.FixedControl())
         walls.append(res.meta["wall_s"])
         steps.append(res.meta["step_s"])
         scores.append(res.meta["score_s"])
-    knot_steps = float(res.steps.sum()) * sim.model.n_knots
+        prefix.append(res.meta["prefix_s"])
+    # knot-steps stepped: the worlds that started from the shared prefix did not step it themselves;
+    # its own world did, once
+    m = res.meta
+    saved = m["prefix_steps"] * (m["prefix_worlds"] - (m["prefix_worlds"] > 0))
+    knot_steps = float(res.steps.sum() - saved) * sim.model.n_knots
     cfg = {"n": n, "device": sim.device, "preset": sim.cfg.name, "dt": sim.cfg.integrator.dt,
-           "repeats": repeats, "walls": walls}
+           "repeats": repeats, "walls": walls, "shared_prefix": sim.cfg.integrator.shared_prefix,
+           "prefix_worlds": m["prefix_worlds"], "prefix_s": prefix}
     rec.add(f"{label}_wall_s[n={n}]", float(np.median(walls)), "s", **cfg)
     rec.add(f"{label}_scenarios_per_s[n={n}]", n / float(np.median(walls)), "1/s", **cfg)
     rec.add(f"{label}_knot_steps_per_s[n={n}]", knot_steps / float(np.median(steps)), "1/s",
-            note="stepping only (scoring excluded)", **cfg)
+            note="knot-steps stepped (shared prefix once) per second of stepping (scoring excluded)", **cfg)
+    rec.add(f"{label}_capture_knot_steps_per_s[n={n}]", float(res.steps.sum()) * sim.model.n_knots
+            / float(np.median(steps)), "1/s", note="knot-steps of the whole captures (t = 0 to t_end) per "
+            "second of stepping: above the stepped rate by what the shared prefix saves", **cfg)
     rec.add(f"{label}_score_s[n={n}]", float(np.median(scores)), "s", note="hulls and QoIs on the host",
             **cfg)
     rec.add(f"{label}_success_rate[n={n}]", float(res.success.mean()), "", **cfg)
@@ -264,8 +276,11 @@ def _sobol_study(rec, device, label: str, study, M: int, n_runs: int, names, **k
     t0 = time.perf_counter()
     st = study(sim, M=M, seed=0, out=out, **kw)
     wall = time.perf_counter() - t0
-    rec.add(f"wall_s[M={M}]", wall, "s", runs=n_runs, device=sim.device, kernel=sim.kernel,
-            timings=st.timings)
+    cfg = {"runs": n_runs, "device": sim.device, "kernel": sim.kernel,
+           "shared_prefix": sim.cfg.integrator.shared_prefix}
+    rec.add(f"wall_s[M={M}]", wall, "s", timings=st.timings, **cfg)
+    rec.add(f"results_s[M={M}]", st.timings["total_s"], "s", note="design, rollouts, indices and their JSON "
+            "(the plots, written after, excluded)", **cfg)
     for name, oi in st.result.outputs.items():
         for key, est, vals, cis in (("S", "saltelli2010", oi.first, oi.first_ci),
                                     ("ST", "jansen", oi.total, oi.total_ci)):
@@ -345,6 +360,17 @@ def kernel_parity(rec, device, repeats, quick):
         rec.add(f"{preset}_t_close_max_diff", float(np.nanmax(np.abs(a.t_close - b.t_close))), "s", **cfg)
         rec.add(f"{preset}_success_rates_ref_fused", [float(a.success.mean()), float(b.success.mean())], "",
                 **cfg)
+        # the shared prefix (on above, the default) against every world stepped from t = 0
+        c = _sim(device, preset, kernel="fused", shared_prefix=False).run(
+            t, controller=warpnet.FixedControl(), keep_final=True, record_mu=True)
+        same = np.ones(n, bool)
+        for f in ("t_open", "t_close", "locked_pairs", "status", "cqi", "steps", "final_positions",
+                  "mu_positions"):
+            eq = np.isclose(getattr(b, f), getattr(c, f), rtol=0, atol=0, equal_nan=True)
+            same &= eq.reshape(n, -1).all(axis=1)
+        rec.add(f"{preset}_prefix_worlds_differing", int((~same).sum()), "",
+                prefix_worlds=b.meta["prefix_worlds"],
+                note="fused, shared prefix against none: results, final state and MU recordings", **cfg)
 
 
 def _reference_capture(args):

@@ -8,4 +8,6 @@ thrust     corner thrust gating
 closing    winch closing line and pair locks
 triggers   per-world phase machine, t_open / t_close planes, recordings
 integrate  semi-implicit Euler node update; GPU (graph) and CPU (world-serial) launch shapes
+fused      one block per world, state on chip, many steps per launch (the fast GPU path)
+prefix     the shared free-flight prefix: swept bounds of its world, attitude advance
 """

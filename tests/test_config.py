@@ -36,6 +36,8 @@ def test_presets_and_round_trip():
     ("integrator", "dt", -1.0, r"integrator.dt = -1.0 is invalid: allowed > 0"),
     ("integrator", "steps_per_launch", 7, r"steps_per_launch = 7"),
     ("integrator", "fast_math", 1, r"integrator.fast_math = 1 is invalid: allowed True or False"),
+    ("integrator", "shared_prefix", "yes",
+     r"integrator.shared_prefix = .yes. is invalid: allowed True or False"),
     ("material", "damping_model", "x", r"material.damping_model"),
     ("closing", "law", "rope", r"closing.law = 'rope'"),
     ("mission", "close_trigger", "any", r"mission.close_trigger"),

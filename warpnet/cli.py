@@ -118,8 +118,12 @@ def cmd_run(args) -> int:
         res = sim.run(scen[lo:lo + chunk], record_mu=args.record)
         _append_rows(table, res, lo)
         parts.append(res)
-        print(f"  scenarios {lo}..{lo + len(res) - 1}: {res.meta['wall_s']:.1f} s, "
-              f"success {res.success.mean():.0%}", file=sys.stderr)
+        m = res.meta
+        took = f"{m['prefix_s']:.1f} s" if m["prefix_s"] else "kept from before"
+        shared = (f", {m['prefix_worlds']} from the shared free flight to t_on ({took})"
+                  if m["prefix_worlds"] else "")
+        print(f"  scenarios {lo}..{lo + len(res) - 1}: {m['wall_s']:.1f} s, "
+              f"success {res.success.mean():.0%}{shared}", file=sys.stderr)
     wall = time.perf_counter() - t0
     allres = _read_table(table, scen)
     summary = allres.summary()

@@ -322,6 +322,10 @@ class IntegratorConfig:
     nodes_per_thread: int = 0
     """Fused kernel: nodes per thread (1-4); 0 = automatic (1: the fastest on an H100, see
     benchmarks/NOTES.md; more only where a net's block would exceed 1,024 threads)."""
+    shared_prefix: bool = True
+    """Step the free flight before thrust-on once per run and start every world at t_on from that
+    state, where its target provably cannot act before t_on (no contact, t_open not crossed:
+    ``Simulator.run``); the other worlds run from t = 0. Results are bit-identical either way."""
     fast_math: bool = False
     """Fused kernel on CUDA: approximate float32 square roots and divisions (``--use_fast_math``:
     about 2 ulp, denormals flushed to zero) instead of IEEE-rounded ones, whose slow-path branches
@@ -344,6 +348,8 @@ class IntegratorConfig:
         _check(isinstance(self.nodes_per_thread, int) and 0 <= self.nodes_per_thread <= 4,
                "integrator.nodes_per_thread", self.nodes_per_thread, "an integer in 0..4")
         _check(isinstance(self.fast_math, bool), "integrator.fast_math", self.fast_math, "True or False")
+        _check(isinstance(self.shared_prefix, bool), "integrator.shared_prefix", self.shared_prefix,
+               "True or False")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -51,7 +51,8 @@ class Results:
     success: np.ndarray
     status: np.ndarray
     steps: np.ndarray
-    """(n,) integration steps each world ran (its cost: steps x nodes)."""
+    """(n,) integration steps from t = 0 to each world's t_end. Worlds that started from the shared
+    prefix (``meta['prefix_worlds']`` of them) stepped ``meta['prefix_steps']`` fewer themselves."""
     mu_times: np.ndarray | None = None
     """(T,) recording times, s."""
     mu_positions: np.ndarray | None = None
@@ -128,6 +129,17 @@ class Results:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(self.summary(), indent=2))
         return path
+
+    def take(self, idx) -> Results:
+        """The results of the scenarios ``idx`` (an index array), in that order."""
+        idx = np.asarray(idx)
+
+        def pick(name):
+            val = getattr(self, name)
+            return None if val is None else val[idx]
+
+        kw = {k: pick(k) for k in ("inputs", *SCALARS, "mu_positions", "snapshots", "final_positions")}
+        return Results(**kw, mu_times=self.mu_times, snapshot_times=self.snapshot_times, meta=dict(self.meta))
 
     @staticmethod
     def concatenate(parts: list[Results]) -> Results:

@@ -26,10 +26,12 @@ from kernels import fused as _fused
 from kernels import integrate as _integrate
 from kernels import types as _types
 
+from . import prefix as _prefix
 from .config import SimConfig, reference
 from .controllers import CONTROL_SPACE, Controller, thrust_vectors
 from .model import NetModel
 from .params import SPACE, TARGET_NAMES, ParameterSpace
+from .prefix import SharedPrefix
 from .qoi import CQI_SUCCESS, LOCKS_SUCCESS, cqi, hulls
 from .results import Results
 
@@ -71,6 +73,7 @@ class Simulator:
         self.device = str(wp.get_device(device or default_device()))
         self.progress = progress
         self._model_data: dict = {}
+        self._prefixes: dict = {}  # (rec_every, snapshot steps) -> SharedPrefix | None
 
     # ------------------------------------------------------------------ public API
     def run(
@@ -111,6 +114,9 @@ class Simulator:
         res = Results.concatenate(parts)
         res.meta["step_s"] = sum(p.meta["step_s"] for p in parts)
         res.meta["score_s"] = sum(p.meta["score_s"] for p in parts)
+        res.meta["prefix_s"] = sum(p.meta["prefix_s"] for p in parts)
+        res.meta["prefix_worlds"] = sum(p.meta["prefix_worlds"] for p in parts)
+        res.meta["prefix_steps"] = max(p.meta["prefix_steps"] for p in parts)
         wall = time.perf_counter() - t0
         res.meta.update({"device": self.device, "preset": cfg.name, "dt": dt, "wall_s": wall,
                          "scenarios_per_s": len(scen) / wall if wall > 0 else float("inf")})
@@ -119,6 +125,25 @@ class Simulator:
         if snap_steps.size:
             res.snapshot_times = snap_steps * dt
         return res
+
+    def shared_prefix(self, record_mu: bool = False, record_rate: float = 10.0,
+                      snapshot_times=()) -> SharedPrefix | None:
+        """The free flight before thrust-on that runs with these recordings share
+        (``integrator.shared_prefix``, :mod:`warpnet.prefix`), computed on first use and kept; None
+        where there is none (option off, thrust from t = 0, or the prefix world diverged)."""
+        return self._shared_prefix(*self._recording(record_mu, record_rate, snapshot_times))
+
+    def _shared_prefix(self, rec_every: int, snap_steps: np.ndarray) -> SharedPrefix | None:
+        if not self.cfg.integrator.shared_prefix:
+            return None
+        key = (rec_every, tuple(snap_steps.tolist()))
+        if key not in self._prefixes:
+            self._prefixes[key] = _prefix.compute(self, rec_every, snap_steps)
+        return self._prefixes[key]
+
+    def forget_prefix(self) -> None:
+        """Drop the kept shared prefixes (the next run computes its own: benchmarks time it)."""
+        self._prefixes.clear()
 
     def scenarios(self, inputs, controller: Controller | None = None, observations=None) -> np.ndarray:
         """The validated ``(n, 18)`` scenario matrix a run would simulate (controls filled in)."""
@@ -186,8 +211,9 @@ class Simulator:
                 return npt
         return 0
 
-    def _device_model(self, rec_every: int, snap_steps: np.ndarray):
-        key = (rec_every, tuple(snap_steps.tolist()))
+    def _device_model(self, rec_every: int, snap_steps: np.ndarray, contact: bool = True):
+        """The model's device data (``contact=False``: with contact off, for the prefix world)."""
+        key = (rec_every, tuple(snap_steps.tolist()), contact)
         if key in self._model_data:
             return self._model_data[key]
         cfg, nm, dev = self.cfg, self.model, self.device
@@ -218,7 +244,7 @@ class Simulator:
         m.tether_k = nm.tether_k
         m.tether_c = nm.tether_c
         ct, tg = cfg.contact, cfg.target
-        m.contact_on = int(ct.enabled)
+        m.contact_on = int(ct.enabled and contact)
         m.k_contact = ct.stiffness
         m.friction_v = ct.friction_velocity
         m.cyl_radius = tg.radius
@@ -323,18 +349,29 @@ class Simulator:
 
     def _run_chunk(self, scen, rec_every, snap_steps, keep_final, show) -> Results:
         n = len(scen)
-        if self.device == "cpu":
+        t_pre = time.perf_counter()
+        fresh = (rec_every, tuple(snap_steps.tolist())) not in self._prefixes
+        prefix = self._shared_prefix(rec_every, snap_steps)
+        prefix_s = time.perf_counter() - t_pre if fresh else 0.0
+        use = prefix.eligible(scen) if prefix is not None else np.zeros(n, bool)
+        if self.device == "cpu" and self.kernel != "fused":
             nthreads = self.cfg.integrator.cpu_threads or os.cpu_count() or 1
-            nlanes = max(1, min(nthreads, n))
-        else:
-            nlanes = 1
-        bounds = np.linspace(0, n, nlanes + 1).astype(int)
+        else:  # one GPU stream; Warp's CPU tile arena (fused kernel) is not safe across threads
+            nthreads = 1
+        # lanes: runs of worlds that start together (from the prefix, then from t = 0), each run split
+        # into up to nthreads lanes stepped from their own thread
+        order = np.concatenate([np.flatnonzero(use), np.flatnonzero(~use)])
+        lanes = []
+        for lo_, hi_, pre in ((0, int(use.sum()), prefix), (int(use.sum()), n, None)):
+            if hi_ > lo_:
+                cuts = np.linspace(lo_, hi_, max(1, min(nthreads, hi_ - lo_)) + 1).astype(int)
+                lanes += [(a, b, pre) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
         max_steps = self._max_steps()
         K = self.cfg.integrator.steps_per_launch
         bar = None
         if show:
             from tqdm.auto import tqdm
-            bar = tqdm(total=nlanes * max_steps, desc=f"{n} worlds on {self.device}", unit="step",
+            bar = tqdm(total=len(lanes) * max_steps, desc=f"{n} worlds on {self.device}", unit="step",
                        unit_scale=True, leave=False)
         bar_lock = threading.Lock()
 
@@ -343,8 +380,14 @@ class Simulator:
         scorer = ThreadPoolExecutor(max_workers=1) if self.device != "cpu" else None
 
         def lane(k):
-            b = Batch(self, scen[bounds[k]:bounds[k + 1]], rec_every, snap_steps)
+            lo_, hi_, pre = lanes[k]
             t0 = time.perf_counter()
+            b = Batch(self, scen[order[lo_:hi_]], rec_every, snap_steps)
+            if pre is not None:
+                pre.start(b)
+                if bar is not None:
+                    with bar_lock:
+                        bar.update(b.steps)
             while b.steps < max_steps:
                 b.advance(K)
                 if bar is not None:
@@ -367,18 +410,21 @@ class Simulator:
             return r
 
         try:
-            if nlanes == 1:
+            if len(lanes) == 1:
                 parts = [lane(0)]
             else:
-                with ThreadPoolExecutor(max_workers=nlanes) as ex:
-                    parts = list(ex.map(lane, range(nlanes)))
+                with ThreadPoolExecutor(max_workers=nthreads) as ex:
+                    parts = list(ex.map(lane, range(len(lanes))))
         finally:
             if scorer is not None:
                 scorer.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
-        res = Results.concatenate(parts)
+        res = Results.concatenate(parts).take(np.argsort(order))
+        timing["step_s"] += prefix_s
         res.meta.update(timing)
+        res.meta.update({"prefix_s": prefix_s, "prefix_worlds": int(use.sum()),
+                         "prefix_steps": prefix.steps if prefix is not None else 0})
         return res
 
 

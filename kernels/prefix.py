@@ -1,0 +1,79 @@
+"""The shared free-flight prefix (``integrator.shared_prefix``).
+
+Before thrust-on every world of a batch starts from the same state and feels the same forces; only
+its target can tell it apart (contact, the t_open plane), and the target's attitude does not depend
+on the net. So one world is stepped through the prefix, its nodes' bounds are tracked (on the CPU
+reference path at every step, ``prefix_rollout``; else ``swept_bounds`` samples them between
+launches and the host inflates the box by the most a node can move between two samples), and every
+world whose target provably stayed out of reach starts at thrust-on from that
+state, its target attitude advanced by ``attitude_advance`` with the same RK4 steps as the
+stepping kernels.
+"""
+
+import warp as wp
+
+from .integrate import world_step
+from .target import rotation_step
+from .triggers import mu_planes
+from .types import ModelData, State, WorldData
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def swept_bounds(x: wp.array2d(dtype=wp.vec3), n_knots: int, lo: wp.array(dtype=float),
+                 hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
+    """Widen [lo, hi] to hold every node of world 0 and lower zc_min to its MU centroid height (the
+    value the t_open plane tests, ``mu_planes``). One thread per node."""
+    i = wp.tid()
+    p = x[0, i]
+    for d in range(3):
+        wp.atomic_min(lo, d, p[d])
+        wp.atomic_max(hi, d, p[d])
+    if i == 0:
+        k = n_knots
+        zc, zmax = mu_planes(x[0, k][2], x[0, k + 1][2], x[0, k + 2][2], x[0, k + 3][2])
+        wp.atomic_min(zc_min, 0, zc)
+
+
+@wp.func
+def _widen(x: wp.array2d(dtype=wp.vec3), n_nodes: int, n_knots: int, lo: wp.array(dtype=float),
+           hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
+    for i in range(n_nodes):
+        p = x[0, i]
+        for d in range(3):
+            lo[d] = wp.min(lo[d], p[d])
+            hi[d] = wp.max(hi[d], p[d])
+    k = n_knots
+    zc, zmax = mu_planes(x[0, k][2], x[0, k + 1][2], x[0, k + 2][2], x[0, k + 3][2])
+    zc_min[0] = wp.min(zc_min[0], zc)
+
+
+@wp.kernel
+def prefix_rollout(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps: int,
+                   lo: wp.array(dtype=float), hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
+    """CPU, one thread: ``integrate.rollout_kernel`` for world 0, widening the bounds with the state of
+    every step it starts (exact bounds: no sampling)."""
+    for k in range(n_steps):
+        if k % 2 == 0:
+            _widen(s_a.x, m.n_nodes, m.n_knots, lo, hi, zc_min)
+            world_step(m, wd, 0, s_a, s_b)
+        else:
+            _widen(s_b.x, m.n_nodes, m.n_knots, lo, hi, zc_min)
+            world_step(m, wd, 0, s_b, s_a)
+
+
+@wp.kernel
+def attitude_advance(m: ModelData, wd: WorldData, n_steps: int):
+    """Advance world w's target attitude (wd.quat, wd.omega) by n_steps steps of ``rotation_step``:
+    the sequence the stepping kernels apply, one step each."""
+    w = wp.tid()
+    q = wd.quat[w]
+    om = wd.omega[w]
+    for _k in range(n_steps):
+        q, om = rotation_step(q, om, m.euler_coef, m.dt64)
+    wd.quat[w] = q
+    wd.omega[w] = om
+
+
+__all__ = ["swept_bounds", "prefix_rollout", "attitude_advance"]
