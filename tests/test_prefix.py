@@ -91,6 +91,21 @@ def test_worlds_the_target_can_reach_run_from_t0(cpu_blocks, kernel):
     assert (batch.world()["open_step"] < 0).all()
 
 
+def test_prefix_world_faster_than_its_cap_is_stepped_again(monkeypatch):
+    # the prefix world runs with a divergence speed of PREFIX_MAX_SPEED (the sampled bounds' reach
+    # rests on it); at 0.1 m/s the MUs (ejected at 2.5 m/s) exceed it, so the prefix is stepped
+    # again with integrator.max_speed, and the run is still the run from t = 0
+    import warpnet.prefix
+
+    monkeypatch.setattr(warpnet.prefix, "PREFIX_MAX_SPEED", 0.1)
+    cfg = warpnet.small().replace(mission={"t_on": 1.0, "close_timeout": 0.5, "capture_duration": 0.5})
+    scen = random_scenarios(2, seed=2)
+    a, b, sim = _runs(cfg, scen)
+    assert sim.shared_prefix(record_mu=True).speed_cap == cfg.integrator.max_speed
+    assert a.meta["prefix_worlds"] == 2
+    _assert_identical(a, b)
+
+
 def test_clearance_bounds():
     # contact: the t_open plane moved 100 m below the target CoM, so only the bounding sphere counts
     cfg = warpnet.small().replace(mission={"t_on": 1.0, "open_offset": -100.0})

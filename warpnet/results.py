@@ -130,17 +130,6 @@ class Results:
         path.write_text(json.dumps(self.summary(), indent=2))
         return path
 
-    def take(self, idx) -> Results:
-        """The results of the scenarios ``idx`` (an index array), in that order."""
-        idx = np.asarray(idx)
-
-        def pick(name):
-            val = getattr(self, name)
-            return None if val is None else val[idx]
-
-        kw = {k: pick(k) for k in ("inputs", *SCALARS, "mu_positions", "snapshots", "final_positions")}
-        return Results(**kw, mu_times=self.mu_times, snapshot_times=self.snapshot_times, meta=dict(self.meta))
-
     @staticmethod
     def concatenate(parts: list[Results]) -> Results:
         """Join results of consecutive chunks (recordings must share their time grids)."""

@@ -211,9 +211,10 @@ class Simulator:
                 return npt
         return 0
 
-    def _device_model(self, rec_every: int, snap_steps: np.ndarray, contact: bool = True):
-        """The model's device data (``contact=False``: with contact off, for the prefix world)."""
-        key = (rec_every, tuple(snap_steps.tolist()), contact)
+    def _device_model(self, rec_every: int, snap_steps: np.ndarray, contact: bool = True,
+                      max_speed: float | None = None):
+        """The model's device data; the prefix world's: ``contact=False`` and its own ``max_speed``."""
+        key = (rec_every, tuple(snap_steps.tolist()), contact, max_speed)
         if key in self._model_data:
             return self._model_data[key]
         cfg, nm, dev = self.cfg, self.model, self.device
@@ -269,7 +270,7 @@ class Simulator:
         m.close_all = int(ms.close_trigger == "all")
         i1, i2, i3 = tg.inertia
         m.euler_coef = wp.vec3d((i2 - i3) / i1, (i3 - i1) / i2, (i1 - i2) / i3)  # target.euler_coefficients
-        m.max_speed = cfg.integrator.max_speed
+        m.max_speed = cfg.integrator.max_speed if max_speed is None else max_speed
         m.rec_every = rec_every
         m.snap_step = wp.array(snap_steps if snap_steps.size else np.array([-1], np.int32), dtype=wp.int32,
                                device=dev)
@@ -358,20 +359,14 @@ class Simulator:
             nthreads = self.cfg.integrator.cpu_threads or os.cpu_count() or 1
         else:  # one GPU stream; Warp's CPU tile arena (fused kernel) is not safe across threads
             nthreads = 1
-        # lanes: runs of worlds that start together (from the prefix, then from t = 0), each run split
-        # into up to nthreads lanes stepped from their own thread
-        order = np.concatenate([np.flatnonzero(use), np.flatnonzero(~use)])
-        lanes = []
-        for lo_, hi_, pre in ((0, int(use.sum()), prefix), (int(use.sum()), n, None)):
-            if hi_ > lo_:
-                cuts = np.linspace(lo_, hi_, max(1, min(nthreads, hi_ - lo_)) + 1).astype(int)
-                lanes += [(a, b, pre) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+        nlanes = max(1, min(nthreads, n))
+        bounds = np.linspace(0, n, nlanes + 1).astype(int)
         max_steps = self._max_steps()
         K = self.cfg.integrator.steps_per_launch
         bar = None
         if show:
             from tqdm.auto import tqdm
-            bar = tqdm(total=len(lanes) * max_steps, desc=f"{n} worlds on {self.device}", unit="step",
+            bar = tqdm(total=nlanes * max_steps, desc=f"{n} worlds on {self.device}", unit="step",
                        unit_scale=True, leave=False)
         bar_lock = threading.Lock()
 
@@ -380,11 +375,11 @@ class Simulator:
         scorer = ThreadPoolExecutor(max_workers=1) if self.device != "cpu" else None
 
         def lane(k):
-            lo_, hi_, pre = lanes[k]
             t0 = time.perf_counter()
-            b = Batch(self, scen[order[lo_:hi_]], rec_every, snap_steps)
-            if pre is not None:
-                pre.start(b)
+            lo, hi = bounds[k], bounds[k + 1]
+            b = Batch(self, scen[lo:hi], rec_every, snap_steps)
+            if use[lo:hi].any():
+                prefix.start(b, stepped=~use[lo:hi])
                 if bar is not None:
                     with bar_lock:
                         bar.update(b.steps)
@@ -410,17 +405,17 @@ class Simulator:
             return r
 
         try:
-            if len(lanes) == 1:
+            if nlanes == 1:
                 parts = [lane(0)]
             else:
-                with ThreadPoolExecutor(max_workers=nthreads) as ex:
-                    parts = list(ex.map(lane, range(len(lanes))))
+                with ThreadPoolExecutor(max_workers=nlanes) as ex:
+                    parts = list(ex.map(lane, range(nlanes)))
         finally:
             if scorer is not None:
                 scorer.shutdown(wait=True, cancel_futures=True)
         if bar is not None:
             bar.close()
-        res = Results.concatenate(parts).take(np.argsort(order))
+        res = Results.concatenate(parts)
         timing["step_s"] += prefix_s
         res.meta.update(timing)
         res.meta.update({"prefix_s": prefix_s, "prefix_worlds": int(use.sum()),
@@ -542,6 +537,19 @@ class Batch:
         self.a.xc.assign(np.where(same, self.a.xc.numpy(), 0.0).astype(np.float32))
         self.a.x.assign(x)
         self.a.v.assign(v)
+
+    def load_rows(self, src: Batch, rows: np.ndarray) -> None:
+        """Overwrite worlds ``rows`` of this batch (at the same step as ``src``) with every world of
+        ``src``: their state (with its Kahan compensations) and all per-world data."""
+        if src.steps != self.steps or len(rows) != src.n:
+            raise ValueError(f"load_rows: {src.n} worlds at step {src.steps} into {len(rows)} rows at step "
+                             f"{self.steps}")
+        pairs = [(getattr(self.a, k), getattr(src.a, k)) for k in ("x", "v", "xc")]
+        pairs += [(getattr(self.wd, k), getattr(src.wd, k)) for k in _types.WorldData.vars]
+        for dst, s in pairs:
+            d = dst.numpy().copy()
+            d[rows] = s.numpy()
+            dst.assign(d)
 
     def world(self) -> dict[str, np.ndarray]:
         """Per-world phase machine and target attitude as NumPy arrays."""
