@@ -13,7 +13,7 @@ from .closing import closing_force
 from .contact import contact_force
 from .threads import link_force
 from .thrust import thrust_force
-from .triggers import world_update
+from .triggers import mu_planes, world_update
 from .types import N_ANCHORS, PHASE_CLOSING, PHASE_DONE, PHASE_FROZEN, ModelData, State, WorldData
 
 wp.set_module_options({"enable_backward": False})  # forward simulation only: faster builds
@@ -159,6 +159,34 @@ def rollout_kernel(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps:
             world_step(m, wd, w, s_a, s_b)
         else:
             world_step(m, wd, w, s_b, s_a)
+
+
+@wp.func
+def _widen(x: wp.array2d(dtype=wp.vec3), n_nodes: int, n_knots: int, lo: wp.array(dtype=float),
+           hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
+    """Widen [lo, hi] to hold every node of world 0, lower zc_min to its MU centroid height."""
+    for i in range(n_nodes):
+        p = x[0, i]
+        for d in range(3):
+            lo[d] = wp.min(lo[d], p[d])
+            hi[d] = wp.max(hi[d], p[d])
+    k = n_knots
+    zc, zmax = mu_planes(x[0, k][2], x[0, k + 1][2], x[0, k + 2][2], x[0, k + 3][2])
+    zc_min[0] = wp.min(zc_min[0], zc)
+
+
+@wp.kernel
+def prefix_rollout(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps: int,
+                   lo: wp.array(dtype=float), hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
+    """CPU, one thread: ``rollout_kernel`` for world 0 (the shared free-flight prefix, warpnet.prefix),
+    widening the bounds with the state of every step it starts (exact bounds: no sampling)."""
+    for k in range(n_steps):
+        if k % 2 == 0:
+            _widen(s_a.x, m.n_nodes, m.n_knots, lo, hi, zc_min)
+            world_step(m, wd, 0, s_a, s_b)
+        else:
+            _widen(s_b.x, m.n_nodes, m.n_knots, lo, hi, zc_min)
+            world_step(m, wd, 0, s_b, s_a)
 
 
 def launch_step(m, wd, s_in, s_out, nworld: int, n_nodes: int, device):

@@ -3,7 +3,7 @@
 Before thrust-on every world of a batch starts from the same state and feels the same forces; only
 its target can tell it apart (contact, the t_open plane), and the target's attitude does not depend
 on the net. So one world is stepped through the prefix, its nodes' bounds are tracked (on the CPU
-reference path at every step, ``prefix_rollout``; else ``swept_bounds`` samples them between
+reference path at every step, ``integrate.prefix_rollout``; else ``swept_bounds`` samples them between
 launches and the host inflates the box by the most a node can move between two samples), and every
 world whose target provably stayed out of reach starts at thrust-on from that
 state, its target attitude advanced by ``attitude_advance`` with the same RK4 steps as the
@@ -12,10 +12,9 @@ stepping kernels.
 
 import warp as wp
 
-from .integrate import world_step
 from .target import rotation_step
 from .triggers import mu_planes
-from .types import ModelData, State, WorldData
+from .types import ModelData, WorldData
 
 wp.set_module_options({"enable_backward": False})
 
@@ -36,33 +35,6 @@ def swept_bounds(x: wp.array2d(dtype=wp.vec3), n_knots: int, lo: wp.array(dtype=
         wp.atomic_min(zc_min, 0, zc)
 
 
-@wp.func
-def _widen(x: wp.array2d(dtype=wp.vec3), n_nodes: int, n_knots: int, lo: wp.array(dtype=float),
-           hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
-    for i in range(n_nodes):
-        p = x[0, i]
-        for d in range(3):
-            lo[d] = wp.min(lo[d], p[d])
-            hi[d] = wp.max(hi[d], p[d])
-    k = n_knots
-    zc, zmax = mu_planes(x[0, k][2], x[0, k + 1][2], x[0, k + 2][2], x[0, k + 3][2])
-    zc_min[0] = wp.min(zc_min[0], zc)
-
-
-@wp.kernel
-def prefix_rollout(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps: int,
-                   lo: wp.array(dtype=float), hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
-    """CPU, one thread: ``integrate.rollout_kernel`` for world 0, widening the bounds with the state of
-    every step it starts (exact bounds: no sampling)."""
-    for k in range(n_steps):
-        if k % 2 == 0:
-            _widen(s_a.x, m.n_nodes, m.n_knots, lo, hi, zc_min)
-            world_step(m, wd, 0, s_a, s_b)
-        else:
-            _widen(s_b.x, m.n_nodes, m.n_knots, lo, hi, zc_min)
-            world_step(m, wd, 0, s_b, s_a)
-
-
 @wp.kernel
 def attitude_advance(m: ModelData, wd: WorldData, n_steps: int):
     """Advance world w's target attitude (wd.quat, wd.omega) by n_steps steps of ``rotation_step``:
@@ -76,4 +48,4 @@ def attitude_advance(m: ModelData, wd: WorldData, n_steps: int):
     wd.omega[w] = om
 
 
-__all__ = ["swept_bounds", "prefix_rollout", "attitude_advance"]
+__all__ = ["swept_bounds", "attitude_advance"]

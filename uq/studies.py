@@ -12,6 +12,7 @@ Until a trained policy exists the Active-Control studies run with whatever contr
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -92,6 +93,13 @@ def _check_same(stored: Mapping, now: Mapping, path: Path) -> None:
                          "use the same settings or another output directory")
 
 
+def _preload_plots(plots: bool, out) -> None:
+    """Import matplotlib (about 0.5 s) on a thread while the rows are evaluated: the study's plots
+    need it at the end, and the evaluation mostly waits on the device or on released-GIL launches."""
+    if plots and out is not None:
+        threading.Thread(target=lambda: __import__("uq.plots"), daemon=True).start()
+
+
 def _run_rows(evaluator, X: np.ndarray, out: Path | None, tag: str, meta: dict, chunk_size: int | None,
               resume: bool, progress: bool, extra: Mapping[str, np.ndarray]) -> tuple[dict, dict, dict]:
     """Design file, chunked evaluation with checkpoints, outputs file. Returns (outputs, files, info)."""
@@ -143,6 +151,7 @@ def run_sobol_study(name: str, evaluator, design: SaltelliDesign, *, out: str | 
         _prepare(out, ["design.npz", "sobol.json"], resume)
     cfg = {"study": name, **dict(config or {})}
     meta = {"study": name, "design": design.config(), "config": cfg}
+    _preload_plots(plots, out)
     outs, files, info = _run_rows(evaluator, design.X, out, "", meta, chunk_size, resume, progress,
                                   {"X_sub": design.X_sub})
     t0 = time.perf_counter()
@@ -258,6 +267,7 @@ def perturbation_vs_mc(sim, controller=None, *, names: Sequence[str] = POSITION,
     files: dict[str, Path] = {}
     if out is not None:
         _prepare(out, ["perturbation.json", "mc_design.npz", "perturbation_vs_mc.json"], resume)
+    _preload_plots(plots, out)
     sig = np.broadcast_to(np.asarray(sigma, float), (len(names),))
     ppath = None if out is None else out / "perturbation.json"
     t0 = time.perf_counter()

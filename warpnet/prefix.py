@@ -8,7 +8,7 @@ Z_D + open_offset); the target's own attitude does not depend on the net. So:
 
 1. one world, with contact off, is stepped from t = 0 to the thrust-on step S, tracking a box around
    all its nodes and the least MU centroid height: on the CPU reference path at every step (one
-   launch, ``kernels.prefix.prefix_rollout``), else every ``SAMPLE_EVERY`` steps between launches
+   launch, ``kernels.integrate.prefix_rollout``), else every ``SAMPLE_EVERY`` steps between launches
    (``kernels.prefix.swept_bounds``);
 2. between two samples a node moves at most ``SAMPLE_EVERY * dt * PREFIX_MAX_SPEED`` (the prefix
    world runs with that divergence speed: a faster node marks it diverged, and it is stepped again
@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from kernels import integrate as _integrate
 from kernels import prefix as _kprefix
 from kernels import types as _types
 
@@ -143,7 +144,7 @@ def _step_prefix(sim, rec_every: int, snap_steps: np.ndarray, S: int, cap: float
         # x' = x + dt v' with |v'| <= cap on every step of a world not flagged diverged
         reach = SAMPLE_EVERY * cfg.integrator.dt * cap * (1 + 1e-6)
     else:  # one launch, bounds at every step
-        wp.launch(_kprefix.prefix_rollout, dim=1, inputs=[b.m, b.wd, b.a, b.b, S, lo, hi, zc], device=dev,
+        wp.launch(_integrate.prefix_rollout, dim=1, inputs=[b.m, b.wd, b.a, b.b, S, lo, hi, zc], device=dev,
                   block_dim=1)
         if S % 2:
             b.a, b.b = b.b, b.a

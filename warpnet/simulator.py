@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from kernels import fused as _fused
 from kernels import integrate as _integrate
+from kernels import prefix as _kprefix
 from kernels import types as _types
 
 from . import prefix as _prefix
@@ -178,6 +179,8 @@ class Simulator:
         """Compile (or load from Warp's cache) the kernels for this device; returns seconds."""
         t0 = time.perf_counter()
         wp.load_module(_integrate, device=self.device)
+        if self.cfg.integrator.shared_prefix:
+            wp.load_module(_kprefix, device=self.device, block_dim=1)
         if self.kernel == "fused":
             # Warp builds a module per block size: load the ones the launches use (launch_fused)
             npt = self._nodes_per_thread()
