@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import warp as wp
 
 import warpnet
 from warpnet.model import Links, NetModel
@@ -40,6 +41,15 @@ def mean_scenario(**overrides) -> np.ndarray:
 
 def parked_mus(n: int = 4) -> np.ndarray:
     return FAR + np.arange(n)[:, None] * np.array([[10.0, 0.0, 0.0]])
+
+
+@pytest.fixture
+def cpu_blocks():
+    """Warp's CPU block launches (the fused kernel on the CPU), for one test."""
+    old = wp.config.enable_cpu_blocks
+    wp.config.enable_cpu_blocks = True
+    yield
+    wp.config.enable_cpu_blocks = old
 
 
 @pytest.fixture(scope="session")

@@ -8,14 +8,6 @@ from conftest import random_scenarios
 import warpnet
 
 
-@pytest.fixture
-def cpu_blocks():
-    old = wp.config.enable_cpu_blocks
-    wp.config.enable_cpu_blocks = True
-    yield
-    wp.config.enable_cpu_blocks = old
-
-
 @pytest.mark.parametrize("npt,law", [(1, "winch"), (2, "winch"), (3, "winch"), (1, "constant_force")])
 def test_fused_kernel_reproduces_reference_kernels(cpu_blocks, npt, law):
     # Same physics functions in the same order: every result, recording and the final state must

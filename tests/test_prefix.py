@@ -4,7 +4,6 @@ must not start from it."""
 
 import numpy as np
 import pytest
-import warp as wp
 from conftest import random_scenarios
 
 import warpnet
@@ -12,14 +11,6 @@ from warpnet.prefix import MARGIN
 
 FIELDS = ("cqi", "V_n", "S_n", "q_n", "fuel", "t_open", "t_close", "t_end", "locked_pairs", "status", "steps",
           "mu_positions", "snapshots", "final_positions")
-
-
-@pytest.fixture
-def cpu_blocks():
-    old = wp.config.enable_cpu_blocks
-    wp.config.enable_cpu_blocks = True
-    yield
-    wp.config.enable_cpu_blocks = old
 
 
 def _runs(cfg, scen, **kw):
@@ -124,3 +115,14 @@ def test_clearance_bounds():
     z = p.zc_min - p.open_offset  # the target height whose plane is at the centroid bound
     far = p.hi[0] + 50.0
     np.testing.assert_array_equal(p.clear_of([[far, 0, z - 2 * MARGIN], [far, 0, z]]), [True, False])
+
+
+def test_start_and_load_rows_check_their_step():
+    sim = warpnet.Simulator(warpnet.small().replace(mission={"t_on": 1.0}), device="cpu")
+    scen = random_scenarios(2, seed=4)
+    b = sim.batch(scen)
+    b.advance(2)
+    with pytest.raises(ValueError, match="only at step 0; it is at step 2"):
+        sim.shared_prefix().start(b)
+    with pytest.raises(ValueError, match="2 worlds at step 2 into 2 rows at step 0"):
+        sim.batch(scen).load_rows(b, np.array([0, 1]))
