@@ -333,6 +333,33 @@ def ppo_batch(rec, device, repeats, quick):
     rec.add(f"n_diverged[n={n}]", int((~res.ok).sum()), "", **cfg)
 
 
+@benchmark("prefix_bounds")
+def prefix_bounds(rec, device, repeats, quick):
+    """The shared free-flight prefix of the reference net (warpnet.prefix): where its nodes went by
+    t_on (the box, the least MU centroid height), how many of the benchmark's 2,500 targets may start
+    from it, and the fastest node seen at 1,000 samples (what PREFIX_MAX_SPEED is set against)."""
+    import warpnet
+
+    sim = _sim(device)
+    t0 = time.perf_counter()
+    p = sim.shared_prefix()
+    cfg = {"device": sim.device, "kernel": sim.kernel, "reach_m": p.reach, "speed_cap": p.speed_cap}
+    rec.add("prefix_s", time.perf_counter() - t0, "s", note="compile included", **cfg)
+    rec.add("box_lowest_z", float(p.lo[2]), "m", **cfg)
+    rec.add("mu_centroid_lowest_z", float(p.zc_min), "m", **cfg)
+    rec.add("lead_of_lowest_node_over_mu_centroid", float(p.zc_min - p.lo[2]), "m", **cfg)
+    n = 100 if quick else 2500
+    scen = sim.scenarios(_targets(n), controller=warpnet.FixedControl())
+    rec.add(f"worlds_from_prefix[n={n}]", int(p.eligible(scen).sum()), "", **cfg)
+    b = sim.batch(warpnet.SPACE.mean[None, :])
+    every = max(1, p.steps // 1000)
+    vmax = 0.0
+    while b.steps < p.steps:
+        b.advance(min(every, p.steps - b.steps))
+        vmax = max(vmax, float(np.linalg.norm(b.state()[1][0], axis=1).max()))
+    rec.add("fastest_node_sampled", vmax, "m/s", samples=-(-p.steps // every), **cfg)
+
+
 @benchmark("kernel_parity", devices=("cuda",))
 def kernel_parity(rec, device, repeats, quick):
     """Fused against reference kernels on the same device and scenarios (results and final state)."""

@@ -94,8 +94,8 @@ def _check_same(stored: Mapping, now: Mapping, path: Path) -> None:
 
 
 def _preload_plots(plots: bool, out) -> None:
-    """Import matplotlib (about 0.5 s) on a thread while the rows are evaluated: the study's plots
-    need it at the end, and the evaluation mostly waits on the device or on released-GIL launches."""
+    """Import matplotlib on a thread while the rows are evaluated: the study's plots need it at the
+    end, and the evaluation mostly waits on the device or on released-GIL launches."""
     if plots and out is not None:
         threading.Thread(target=lambda: __import__("uq.plots"), daemon=True).start()
 

@@ -26,7 +26,6 @@ Z_D + open_offset); the target's own attitude does not depend on the net. So:
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,7 +63,6 @@ class SharedPrefix:
     bound_radius: float  # m: a node farther than this from a target's CoM feels no contact
     contact_on: bool
     open_offset: float
-    seconds: float  # wall time spent computing it
 
     def eligible(self, scen: np.ndarray) -> np.ndarray:
         """(n,) bool: the worlds of ``scen`` ((n, 18) scenarios) that may start from the prefix."""
@@ -112,11 +110,9 @@ def compute(sim, rec_every: int, snap_steps: np.ndarray) -> SharedPrefix | None:
     S = sim.model.steps(cfg.mission.t_on)
     if S < SAMPLE_EVERY:
         return None
-    t0 = time.perf_counter()
     for cap in dict.fromkeys((min(PREFIX_MAX_SPEED, cfg.integrator.max_speed), cfg.integrator.max_speed)):
         p = _step_prefix(sim, rec_every, snap_steps, S, cap)
         if p is not None:
-            p.seconds = time.perf_counter() - t0
             return p
     return None
 
@@ -160,4 +156,4 @@ def _step_prefix(sim, rec_every: int, snap_steps: np.ndarray, S: int, cap: float
         snap=b.wd.snap.numpy()[0].copy() if len(snap_steps) else None,
         lo=lo.numpy().astype(np.float64) - reach, hi=hi.numpy().astype(np.float64) + reach,
         zc_min=float(zc.numpy()[0]) - reach, reach=reach, speed_cap=cap, bound_radius=float(b.m.bound_radius),
-        contact_on=bool(cfg.contact.enabled), open_offset=cfg.mission.open_offset, seconds=0.0)
+        contact_on=bool(cfg.contact.enabled), open_offset=cfg.mission.open_offset)

@@ -32,7 +32,6 @@ from .config import SimConfig, reference
 from .controllers import CONTROL_SPACE, Controller, thrust_vectors
 from .model import NetModel
 from .params import SPACE, TARGET_NAMES, ParameterSpace
-from .prefix import SharedPrefix
 from .qoi import CQI_SUCCESS, LOCKS_SUCCESS, cqi, hulls
 from .results import Results
 
@@ -128,19 +127,22 @@ class Simulator:
         return res
 
     def shared_prefix(self, record_mu: bool = False, record_rate: float = 10.0,
-                      snapshot_times=()) -> SharedPrefix | None:
+                      snapshot_times=()) -> _prefix.SharedPrefix | None:
         """The free flight before thrust-on that runs with these recordings share
         (``integrator.shared_prefix``, :mod:`warpnet.prefix`), computed on first use and kept; None
         where there is none (option off, thrust from t = 0, or the prefix world diverged)."""
-        return self._shared_prefix(*self._recording(record_mu, record_rate, snapshot_times))
+        return self._shared_prefix(*self._recording(record_mu, record_rate, snapshot_times))[0]
 
-    def _shared_prefix(self, rec_every: int, snap_steps: np.ndarray) -> SharedPrefix | None:
+    def _shared_prefix(self, rec_every: int, snap_steps: np.ndarray):
+        """(the prefix or None, seconds this call spent computing it: 0 when kept from before)."""
         if not self.cfg.integrator.shared_prefix:
-            return None
+            return None, 0.0
         key = (rec_every, tuple(snap_steps.tolist()))
-        if key not in self._prefixes:
-            self._prefixes[key] = _prefix.compute(self, rec_every, snap_steps)
-        return self._prefixes[key]
+        if key in self._prefixes:
+            return self._prefixes[key], 0.0
+        t0 = time.perf_counter()
+        self._prefixes[key] = _prefix.compute(self, rec_every, snap_steps)
+        return self._prefixes[key], time.perf_counter() - t0
 
     def forget_prefix(self) -> None:
         """Drop the kept shared prefixes (the next run computes its own: benchmarks time it)."""
@@ -353,10 +355,7 @@ class Simulator:
 
     def _run_chunk(self, scen, rec_every, snap_steps, keep_final, show) -> Results:
         n = len(scen)
-        t_pre = time.perf_counter()
-        fresh = (rec_every, tuple(snap_steps.tolist())) not in self._prefixes
-        prefix = self._shared_prefix(rec_every, snap_steps)
-        prefix_s = time.perf_counter() - t_pre if fresh else 0.0
+        prefix, prefix_s = self._shared_prefix(rec_every, snap_steps)
         use = prefix.eligible(scen) if prefix is not None else np.zeros(n, bool)
         if self.device == "cpu" and self.kernel != "fused":
             nthreads = self.cfg.integrator.cpu_threads or os.cpu_count() or 1
