@@ -23,10 +23,12 @@ def _targets(n: int, seed: int = SEED) -> np.ndarray:
 
 def _integrator(**over) -> dict:
     """Integrator options from the environment (WARPNET_KERNEL, WARPNET_FUSED_NPT, WARPNET_FAST_MATH,
-    WARPNET_SHARED_PREFIX: tuning runs and same-run baselines), then ``over``."""
+    WARPNET_SHARED_PREFIX, WARPNET_SHARED_TRUNK: tuning runs and same-run baselines), then ``over``."""
     opts = {"kernel": os.environ.get("WARPNET_KERNEL", "auto")}
     if os.environ.get("WARPNET_SHARED_PREFIX"):
         opts["shared_prefix"] = os.environ["WARPNET_SHARED_PREFIX"] == "1"
+    if os.environ.get("WARPNET_SHARED_TRUNK"):
+        opts["shared_trunk"] = os.environ["WARPNET_SHARED_TRUNK"] == "1"
     if os.environ.get("WARPNET_FUSED_NPT"):
         opts["nodes_per_thread"] = int(os.environ["WARPNET_FUSED_NPT"])
     if os.environ.get("WARPNET_FAST_MATH"):
@@ -74,14 +76,15 @@ def _rollout(rec, sim, n, repeats, label="rollout"):
         steps.append(res.meta["step_s"])
         scores.append(res.meta["score_s"])
         prefix.append(res.meta["prefix_s"])
-    # knot-steps stepped: the worlds that started from the shared prefix did not step it themselves;
+    # knot-steps stepped: the worlds that joined the shared trajectory did not step it themselves;
     # its own world did, once
     m = res.meta
-    saved = m["prefix_steps"] * (m["prefix_worlds"] - (m["prefix_worlds"] > 0))
-    knot_steps = float(res.steps.sum() - saved) * sim.model.n_knots
+    knot_steps = float(res.steps.sum() - m["shared_steps"] + m["shared_world_steps"]) * sim.model.n_knots
     cfg = {"n": n, "device": sim.device, "preset": sim.cfg.name, "dt": sim.cfg.integrator.dt,
            "repeats": repeats, "walls": walls, "shared_prefix": sim.cfg.integrator.shared_prefix,
-           "prefix_worlds": m["prefix_worlds"], "prefix_s": prefix}
+           "shared_trunk": sim.cfg.integrator.shared_trunk,
+           "prefix_worlds": m["prefix_worlds"], "trunk_worlds": m["trunk_worlds"],
+           "shared_steps": m["shared_steps"], "prefix_s": prefix}
     rec.add(f"{label}_wall_s[n={n}]", float(np.median(walls)), "s", **cfg)
     rec.add(f"{label}_scenarios_per_s[n={n}]", n / float(np.median(walls)), "1/s", **cfg)
     rec.add(f"{label}_knot_steps_per_s[n={n}]", knot_steps / float(np.median(steps)), "1/s",
@@ -337,7 +340,8 @@ def ppo_batch(rec, device, repeats, quick):
 def prefix_bounds(rec, device, repeats, quick):
     """The shared free-flight prefix of the reference net (warpnet.prefix): where its nodes went by
     t_on (the box, the least MU centroid height), how many of the benchmark's 2,500 targets may start
-    from it, and the fastest node seen at 1,000 samples (what PREFIX_MAX_SPEED is set against)."""
+    from it, how long after t_on they join the Fixed-Control trunk, and the fastest node seen at
+    1,000 samples (what PREFIX_MAX_SPEED is set against)."""
     import warpnet
 
     sim = _sim(device)
@@ -350,7 +354,17 @@ def prefix_bounds(rec, device, repeats, quick):
     rec.add("lead_of_lowest_node_over_mu_centroid", float(p.zc_min - p.lo[2]), "m", **cfg)
     n = 100 if quick else 2500
     scen = sim.scenarios(_targets(n), controller=warpnet.FixedControl())
-    rec.add(f"worlds_from_prefix[n={n}]", int(p.eligible(scen).sum()), "", **cfg)
+    use = p.eligible(scen)
+    rec.add(f"worlds_from_prefix[n={n}]", int(use.sum()), "", **cfg)
+    # the Fixed-Control trunk past t_on: where the worlds join it
+    t0 = time.perf_counter()
+    tr = sim.shared_trunk(warpnet.SPACE.mean[9:18])
+    rec.add("trunk_s", time.perf_counter() - t0, "s", **{**cfg, "reach_m": tr.reach})
+    dt, K = sim.cfg.integrator.dt, sim.cfg.integrator.steps_per_launch
+    rec.add("trunk_end_s", float(tr.steps[-1] * dt), "s", stretches=len(tr.steps), **cfg)
+    joined = tr.depth(warpnet.SPACE.to_si(scen[use])[:, 0:3]) * K * dt
+    rec.add(f"trunk_join_after_t_on_mean[n={n}]", float(joined.mean()), "s",
+            quantiles_0_10_50_90_100=np.quantile(joined, [0, 0.1, 0.5, 0.9, 1]).round(2).tolist(), **cfg)
     b = sim.batch(warpnet.SPACE.mean[None, :])
     every = max(1, p.steps // 1000)
     vmax = 0.0
@@ -396,8 +410,9 @@ def kernel_parity(rec, device, repeats, quick):
             eq = np.isclose(getattr(b, f), getattr(c, f), rtol=0, atol=0, equal_nan=True)
             same &= eq.reshape(n, -1).all(axis=1)
         rec.add(f"{preset}_prefix_worlds_differing", int((~same).sum()), "",
-                prefix_worlds=b.meta["prefix_worlds"],
-                note="fused, shared prefix against none: results, final state and MU recordings", **cfg)
+                prefix_worlds=b.meta["prefix_worlds"], trunk_worlds=b.meta["trunk_worlds"],
+                note="fused, shared prefix and trunk against none: results, final state and MU recordings",
+                **cfg)
 
 
 def _reference_capture(args):

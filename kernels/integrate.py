@@ -163,8 +163,9 @@ def rollout_kernel(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps:
 
 @wp.func
 def _widen(x: wp.array2d(dtype=wp.vec3), n_nodes: int, n_knots: int, lo: wp.array(dtype=float),
-           hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
-    """Widen [lo, hi] to hold every node of world 0, lower zc_min to its MU centroid height."""
+           hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
+    """Widen [lo, hi] to hold every node of world 0; lower zp[0] and zp[1] to the MU heights the
+    trigger planes test (``mu_planes``: centroid, highest MU)."""
     for i in range(n_nodes):
         p = x[0, i]
         for d in range(3):
@@ -172,20 +173,21 @@ def _widen(x: wp.array2d(dtype=wp.vec3), n_nodes: int, n_knots: int, lo: wp.arra
             hi[d] = wp.max(hi[d], p[d])
     k = n_knots
     zc, zmax = mu_planes(x[0, k][2], x[0, k + 1][2], x[0, k + 2][2], x[0, k + 3][2])
-    zc_min[0] = wp.min(zc_min[0], zc)
+    zp[0] = wp.min(zp[0], zc)
+    zp[1] = wp.min(zp[1], zmax)
 
 
 @wp.kernel
 def prefix_rollout(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps: int,
-                   lo: wp.array(dtype=float), hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
-    """CPU, one thread: ``rollout_kernel`` for world 0 (the shared free-flight prefix, warpnet.prefix),
-    widening the bounds with the state of every step it starts (exact bounds: no sampling)."""
+                   lo: wp.array(dtype=float), hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
+    """CPU, one thread: ``rollout_kernel`` for world 0 (the shared world, warpnet.prefix), widening
+    the bounds with the state of every step it starts (exact bounds: no sampling)."""
     for k in range(n_steps):
         if k % 2 == 0:
-            _widen(s_a.x, m.n_nodes, m.n_knots, lo, hi, zc_min)
+            _widen(s_a.x, m.n_nodes, m.n_knots, lo, hi, zp)
             world_step(m, wd, 0, s_a, s_b)
         else:
-            _widen(s_b.x, m.n_nodes, m.n_knots, lo, hi, zc_min)
+            _widen(s_b.x, m.n_nodes, m.n_knots, lo, hi, zp)
             world_step(m, wd, 0, s_b, s_a)
 
 

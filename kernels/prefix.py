@@ -5,9 +5,9 @@ its target can tell it apart (contact, the t_open plane), and the target's attit
 on the net. So one world is stepped through the prefix, its nodes' bounds are tracked (on the CPU
 reference path at every step, ``integrate.prefix_rollout``; else ``swept_bounds`` samples them between
 launches and the host inflates the box by the most a node can move between two samples), and every
-world whose target provably stayed out of reach starts at thrust-on from that
-state, its target attitude advanced by ``attitude_advance`` with the same RK4 steps as the
-stepping kernels.
+world whose target provably stayed out of reach starts at thrust-on (or, past it, from the shared
+trajectory of worlds with the same controls) from that state, its target attitude advanced by
+``attitude_advance`` with the same RK4 steps as the stepping kernels.
 """
 
 import warp as wp
@@ -21,9 +21,9 @@ wp.set_module_options({"enable_backward": False})
 
 @wp.kernel
 def swept_bounds(x: wp.array2d(dtype=wp.vec3), n_knots: int, lo: wp.array(dtype=float),
-                 hi: wp.array(dtype=float), zc_min: wp.array(dtype=float)):
-    """Widen [lo, hi] to hold every node of world 0 and lower zc_min to its MU centroid height (the
-    value the t_open plane tests, ``mu_planes``). One thread per node."""
+                 hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
+    """Widen [lo, hi] to hold every node of world 0; lower zp[0] and zp[1] to the MU heights the
+    trigger planes test (``mu_planes``: centroid, highest MU). One thread per node."""
     i = wp.tid()
     p = x[0, i]
     for d in range(3):
@@ -32,14 +32,15 @@ def swept_bounds(x: wp.array2d(dtype=wp.vec3), n_knots: int, lo: wp.array(dtype=
     if i == 0:
         k = n_knots
         zc, zmax = mu_planes(x[0, k][2], x[0, k + 1][2], x[0, k + 2][2], x[0, k + 3][2])
-        wp.atomic_min(zc_min, 0, zc)
+        wp.atomic_min(zp, 0, zc)
+        wp.atomic_min(zp, 1, zmax)
 
 
 @wp.kernel
-def attitude_advance(m: ModelData, wd: WorldData, n_steps: int):
-    """Advance world w's target attitude (wd.quat, wd.omega) by n_steps steps of ``rotation_step``:
-    the sequence the stepping kernels apply, one step each."""
-    w = wp.tid()
+def attitude_advance(m: ModelData, wd: WorldData, row0: int, n_steps: int):
+    """Advance world row0 + tid's target attitude (wd.quat, wd.omega) by n_steps steps of
+    ``rotation_step``: the sequence the stepping kernels apply, one step each."""
+    w = row0 + wp.tid()
     q = wd.quat[w]
     om = wd.omega[w]
     for _k in range(n_steps):

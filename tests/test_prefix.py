@@ -1,6 +1,6 @@
-"""The shared free-flight prefix (warpnet.prefix): a run that starts worlds at thrust-on from the
-shared state must be, bit for bit, the run from t = 0; a world its target can reach before t_on
-must not start from it."""
+"""The shared trajectory (warpnet.prefix): a run that starts worlds at thrust-on from the shared
+prefix, or later from the trunk of worlds with the same controls, must be, bit for bit, the run from
+t = 0; a world its target can reach before then must not start from it."""
 
 import numpy as np
 import pytest
@@ -82,19 +82,141 @@ def test_worlds_the_target_can_reach_run_from_t0(cpu_blocks, kernel):
     assert (batch.world()["open_step"] < 0).all()
 
 
-def test_prefix_world_faster_than_its_cap_is_stepped_again(monkeypatch):
-    # the prefix world runs with a divergence speed of PREFIX_MAX_SPEED (the sampled bounds' reach
-    # rests on it); at 0.1 m/s the MUs (ejected at 2.5 m/s) exceed it, so the prefix is stepped
-    # again with integrator.max_speed, and the run is still the run from t = 0
+def test_prefix_world_faster_than_its_cap_is_stepped_again(cpu_blocks, monkeypatch):
+    # where bounds are sampled (fused kernel) the prefix world runs with a divergence speed of
+    # PREFIX_MAX_SPEED (the reach rests on it); at 0.1 m/s the MUs (ejected at 2.5 m/s) exceed it, so
+    # the prefix is stepped again with integrator.max_speed, and the run is still the run from t = 0
     import warpnet.prefix
 
     monkeypatch.setattr(warpnet.prefix, "PREFIX_MAX_SPEED", 0.1)
-    cfg = warpnet.small().replace(mission={"t_on": 1.0, "close_timeout": 0.5, "capture_duration": 0.5})
+    cfg = warpnet.small().replace(mission={"t_on": 0.2, "close_timeout": 0.1, "capture_duration": 0.1},
+                                  integrator={"kernel": "fused"})
     scen = random_scenarios(2, seed=2)
     a, b, sim = _runs(cfg, scen)
-    assert sim.shared_prefix(record_mu=True).speed_cap == cfg.integrator.max_speed
+    p = sim.shared_prefix(record_mu=True)
+    assert p.speed_cap == cfg.integrator.max_speed
+    dt = cfg.integrator.dt
+    assert p.reach == pytest.approx(warpnet.prefix.SAMPLE_EVERY * dt * cfg.integrator.max_speed)
     assert a.meta["prefix_worlds"] == 2
     _assert_identical(a, b)
+
+
+# Fixed-Control targets of the small net: high ones leave the trunk soon after t_on, low ones late
+TRUNK_Z = [-40.0, -42.0, -45.0, -50.0, -55.0, -60.0]
+
+
+def _fixed(P):
+    scen = np.tile(warpnet.SPACE.mean, (len(P), 1))
+    scen[:, 0:3] = P
+    return scen
+
+
+def test_trunk_run_is_the_run_from_t0_bit_for_bit():
+    # reference kernels (exact bounds), two lanes; worlds with the same controls join the batch at
+    # different launches past t_on; recordings and snapshots fall inside the trunk's stretch
+    cfg = warpnet.small().replace(integrator={"cpu_threads": 2})
+    scen = _fixed([[0, 0, z] for z in TRUNK_Z] + [[9, 9, -45], [-9, 5, -50]])
+    a, b, sim = _runs(cfg, scen, snapshot_times=[14.0, 15.55, 17.0])
+    trunk = sim.shared_trunk(warpnet.SPACE.mean[9:18], record_mu=True, snapshot_times=[14.0, 15.55, 17.0])
+    depth = trunk.depth(scen[:, 0:3])
+    # joins spread over the trunk (ordered by height), the lowest target at its end (16.4 s)
+    assert len(set(depth.tolist())) >= 6 and (np.diff(depth[:6]) >= 0).all() and depth[5] == len(trunk.steps)
+    assert trunk.steps[-1] * cfg.integrator.dt > 18.0 and (depth > 0).all()
+    assert a.meta["trunk_worlds"] == 8 and a.meta["prefix_worlds"] == 8
+    K = cfg.integrator.steps_per_launch
+    assert a.meta["shared_steps"] == int((150_000 + K * depth).sum())
+    assert a.meta["shared_world_steps"] == 150_000 + trunk.world_steps
+    assert a.ok.all()
+    _assert_identical(a, b)
+
+
+def test_trunk_run_with_every_kind_of_entry():
+    # one run whose worlds join at t = 0 (t_open plane above the prefix's MU centroid bound), at t_on,
+    # one launch after t_on and later: the t_open plane 10.4 m above the target puts the first three
+    # planes at -29.6, -29.7 and -29.9 m, about where the MU centroid stands at t_on (-29.64 m)
+    cfg = warpnet.small().replace(integrator={"cpu_threads": 2}, mission={"open_offset": 10.4})
+    scen = _fixed([[0, 0, z] for z in (-60.0, -40.3, -40.1, -40.0)])
+    a, b, sim = _runs(cfg, scen)
+    use = sim.shared_prefix(record_mu=True).eligible(scen)
+    depth = sim.shared_trunk(warpnet.SPACE.mean[9:18], record_mu=True).depth(scen[:, 0:3])
+    np.testing.assert_array_equal(np.where(use, depth, -1)[::-1][:3], [-1, 0, 1])
+    assert depth[0] > 1 and a.meta["prefix_worlds"] == 3 and a.meta["trunk_worlds"] == 2
+    _assert_identical(a, b)
+
+
+def test_trunk_run_fused_kernel(cpu_blocks):
+    # fused kernel (bounds sampled every SAMPLE_EVERY steps, inflated by TRUNK_MAX_SPEED's reach); a
+    # short mission whose t_open plane (36 m above the target) is crossed in the trunk's stretch (the
+    # small net's prefix, faster than PREFIX_MAX_SPEED, was stepped at max_speed: its 2.5 m reach keeps
+    # planes above about -10.7 m, targets above -46.7 m, from it)
+    cfg = warpnet.small().replace(mission={"t_on": 4.0, "close_timeout": 1.5, "capture_duration": 0.3,
+                                           "open_offset": 36.0},
+                                  integrator={"kernel": "fused", "steps_per_launch": 500})
+    scen = _fixed([[0, 0, z] for z in (-47.0, -48.0, -49.5, -60.0)])
+    a, b, sim = _runs(cfg, scen)
+    trunk = sim.shared_trunk(warpnet.SPACE.mean[9:18], record_mu=True)
+    assert trunk.reach == pytest.approx(warpnet.prefix.SAMPLE_EVERY * cfg.integrator.dt
+                                        * warpnet.prefix.TRUNK_MAX_SPEED)
+    depth = trunk.depth(scen[:, 0:3])
+    assert len(set(depth.tolist())) == 4 and depth[-1] == len(trunk.steps) and a.meta["trunk_worlds"] == 4
+    assert (a.t_open[:3] > 4.0).all()  # each recorded after t_on, by the world itself
+    _assert_identical(a, b)
+
+
+def test_trunk_depth_is_not_vacuous(monkeypatch):
+    # a world admitted later than its depth misses what its target did to it (here the t_open of the
+    # highest target and the contact the net makes with it)
+    cfg = warpnet.small()
+    scen = _fixed([[0, 0, -40.0], [0, 0, -60.0]])
+    truth = warpnet.Simulator(cfg.replace(integrator={"shared_prefix": False}), device="cpu").run(scen)
+    sim = warpnet.Simulator(cfg, device="cpu")
+    trunk = sim.shared_trunk(warpnet.SPACE.mean[9:18])
+    monkeypatch.setattr(warpnet.prefix.Trunk, "depth", lambda self, P: np.full(len(P), len(self.steps)))
+    late = sim.run(scen)
+    assert late.meta["trunk_worlds"] == 2 and trunk.depth(scen[:, :3])[0] == len(trunk.steps)
+    assert late.t_open[0] != truth.t_open[0]  # recorded too late
+    assert late.t_open[1] == truth.t_open[1] and late.cqi[1] == truth.cqi[1]  # the low one was clear
+
+
+def test_no_trunk_for_different_controls_or_when_off():
+    cfg = warpnet.small().replace(mission={"t_on": 1.0, "close_timeout": 0.5, "capture_duration": 0.5})
+    scen = random_scenarios(3, seed=5)
+    res = warpnet.Simulator(cfg, device="cpu").run(scen)
+    assert res.meta["prefix_worlds"] == 3 and res.meta["trunk_worlds"] == 0
+    off = warpnet.Simulator(cfg.replace(integrator={"shared_trunk": False}), device="cpu")
+    res = off.run(_fixed(scen[:, 0:3]))
+    assert res.meta["prefix_worlds"] == 3 and res.meta["trunk_worlds"] == 0
+    assert off.shared_trunk(warpnet.SPACE.mean[9:18]) is None
+    assert warpnet.Simulator(cfg, device="cpu").run(_fixed(scen[:, 0:3])).meta["trunk_worlds"] == 3
+
+
+def test_trunk_faster_than_its_cap_is_cut(cpu_blocks, monkeypatch):
+    # a stretch in which the trunk world exceeded its divergence speed (and the stretch before it,
+    # where the flag may lag) is not used: at 3 m/s the thrusting MUs exceed it within 0.3 s
+    import warpnet.prefix
+
+    monkeypatch.setattr(warpnet.prefix, "TRUNK_MAX_SPEED", 3.0)
+    cfg = warpnet.small().replace(mission={"t_on": 0.2, "close_timeout": 1.0, "capture_duration": 0.1},
+                                  integrator={"kernel": "fused", "steps_per_launch": 200})
+    sim = warpnet.Simulator(cfg, device="cpu")
+    p = sim.shared_prefix()
+    sh = warpnet.prefix._Shared(sim, warpnet.SPACE.mean, 0, np.zeros(0, np.int32), 3.0)
+    p.start(sh.b)
+    while sh.healthy(1) or sh.b.steps == p.steps:
+        sh.stretch(sh.b.steps + 200)
+    cut = sh.b.steps  # the end of the first stretch that shows the flag
+    trunk = sim.shared_trunk(warpnet.SPACE.mean[9:18])
+    assert cut < p.steps + 10_000 and (trunk is None or trunk.steps[-1] <= cut - 400)
+
+
+def test_trunk_admit_checks_its_step():
+    sim = warpnet.Simulator(warpnet.small(), device="cpu")
+    trunk = sim.shared_trunk(warpnet.SPACE.mean[9:18])
+    b = sim.batch(_fixed([[0, 0, -60.0]]))
+    sim.shared_prefix().start(b)
+    b.active = 0
+    with pytest.raises(ValueError, match="join at step 151000; the batch is at step 150000"):
+        trunk.admit(b, 0, 1, 1)
 
 
 def test_clearance_bounds():

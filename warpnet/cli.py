@@ -122,6 +122,9 @@ def cmd_run(args) -> int:
         took = f"{m['prefix_s']:.1f} s" if m["prefix_s"] else "kept from before"
         shared = (f", {m['prefix_worlds']} from the shared free flight to t_on ({took})"
                   if m["prefix_worlds"] else "")
+        if m["trunk_worlds"]:
+            past = (m["shared_steps"] / m["prefix_worlds"] - m["prefix_steps"]) * cfg.integrator.dt
+            shared += f", {m['trunk_worlds']} of them on along the shared thrust ({past:.1f} s on average)"
         print(f"  scenarios {lo}..{lo + len(res) - 1}: {m['wall_s']:.1f} s, "
               f"success {res.success.mean():.0%}{shared}", file=sys.stderr)
     wall = time.perf_counter() - t0

@@ -326,6 +326,10 @@ class IntegratorConfig:
     """Step the free flight before thrust-on once per run and start every world at t_on from that
     state, where its target provably cannot act before t_on (no contact, t_open not crossed:
     ``Simulator.run``); the other worlds run from t = 0. Results are bit-identical either way."""
+    shared_trunk: bool = True
+    """With ``shared_prefix``, in a run whose worlds all have the same controls (Fixed-Control
+    studies), go on with the shared trajectory past t_on: each world joins the batch at the first
+    launch after which its target could act (warpnet.prefix). Results are bit-identical either way."""
     fast_math: bool = False
     """Fused kernel on CUDA: approximate float32 square roots and divisions (``--use_fast_math``:
     about 2 ulp, denormals flushed to zero) instead of IEEE-rounded ones, whose slow-path branches
@@ -349,6 +353,8 @@ class IntegratorConfig:
                "integrator.nodes_per_thread", self.nodes_per_thread, "an integer in 0..4")
         _check(isinstance(self.fast_math, bool), "integrator.fast_math", self.fast_math, "True or False")
         _check(isinstance(self.shared_prefix, bool), "integrator.shared_prefix", self.shared_prefix,
+               "True or False")
+        _check(isinstance(self.shared_trunk, bool), "integrator.shared_trunk", self.shared_trunk,
                "True or False")
 
 

@@ -1,27 +1,35 @@
-"""The shared free-flight prefix (``integrator.shared_prefix``): the steps before thrust-on, stepped
-once per simulator instead of once per world.
+"""The shared trajectory (``integrator.shared_prefix``): the steps that every world of a run would
+take alike, stepped once per simulator instead of once per world.
 
 Until t_on every world starts from the same packed net with the same MU ejection, its thrusters are
 off and the main tether is anchored at the same place. What tells two worlds apart is their target:
-its contact (a node inside the target's bounding sphere) and the t_open plane (MU centroid below
-Z_D + open_offset); the target's own attitude does not depend on the net. So:
+its contact (a node inside the target's bounding sphere) and its trigger planes (t_open: MU
+centroid below Z_D + open_offset; t_close: the MUs below Z_D - close_offset); the target's own
+attitude does not depend on the net. So:
 
-1. one world, with contact off, is stepped from t = 0 to the thrust-on step S, tracking a box around
-   all its nodes and the least MU centroid height: on the CPU reference path at every step (one
-   launch, ``kernels.integrate.prefix_rollout``), else every ``SAMPLE_EVERY`` steps between launches
+1. one world, with contact off and no trigger plane of its own, is stepped from t = 0 to the
+   thrust-on step S (the **prefix**, :class:`SharedPrefix`), tracking a box around all its nodes and
+   the least MU heights the planes test: on the CPU reference path at every step (one launch,
+   ``kernels.integrate.prefix_rollout``), else every ``SAMPLE_EVERY`` steps between launches
    (``kernels.prefix.swept_bounds``);
-2. between two samples a node moves at most ``SAMPLE_EVERY * dt * PREFIX_MAX_SPEED`` (the prefix
-   world runs with that divergence speed: a faster node marks it diverged, and it is stepped again
-   with ``integrator.max_speed``; a diverged prefix is not used), so the sampled box inflated by that
-   distance holds every node at every step, and the sampled centroid minimum less it bounds the
-   centroid;
-3. a world whose target's bounding sphere stays outside the inflated box (or contact is off) and whose
-   t_open plane stays below the centroid bound feels exactly the forces of the prefix world and
-   records no t_open before S: it starts at step S from the prefix state (positions, velocities and
-   their Kahan compensations, the recordings made so far), its attitude advanced by S steps of the
-   same RK4 (``kernels.prefix.attitude_advance``). The run is then bit for bit the one from t = 0
-   (tests/test_prefix.py); the other worlds of the batch are stepped from t = 0 to S together first,
-   so that the whole batch goes on from S in step.
+2. between two samples a node moves at most ``SAMPLE_EVERY * dt * cap`` (where bounds are sampled the
+   shared world runs with the divergence speed ``cap``: a faster node marks it diverged, and a
+   diverged prefix is stepped again with ``integrator.max_speed``, a diverged stretch of the trunk is
+   not used), so the sampled box inflated by that distance holds every node at every step, and the
+   sampled minima less it bound the MU heights;
+3. a world whose target's bounding sphere stays outside the inflated box and whose planes stay below
+   the MU bounds feels exactly the forces of the shared world and records no event: it starts at
+   step S from the shared state (positions, velocities and their Kahan compensations, the recordings
+   made so far), its attitude advanced by S steps of the same RK4 (``kernels.prefix.attitude_advance``).
+   The run is then bit for bit the one from t = 0 (tests/test_prefix.py); the other worlds of the
+   batch are stepped from t = 0 to S together first, so that the whole batch goes on from S in step.
+
+Past t_on the worlds of a run that all have the same controls also thrust alike, so the shared
+world goes on (the **trunk**, :class:`Trunk`), cut into the launches of ``steps_per_launch`` steps
+that the batch makes: each world joins the batch at the first launch boundary after which its target
+could act (``Trunk.depth``), and waits until then (``Batch.active``: a batch's rows are ordered by
+the step at which they join, only the rows that have joined are launched, and the waiting ones have
+only their target attitude advanced).
 """
 
 from __future__ import annotations
@@ -37,12 +45,16 @@ from kernels import types as _types
 
 from .params import SPACE
 
-SAMPLE_EVERY = 50  # steps between two samples of the prefix world's bounds
+SAMPLE_EVERY = 50  # steps between two samples of the shared world's bounds
 # m/s: the prefix world's divergence speed (its nodes peak near 8 m/s on the reference net), so that a
 # node moves at most SAMPLE_EVERY * dt * 25 m/s = 0.125 m between two samples; if it is exceeded, the
 # prefix is stepped again with integrator.max_speed
 PREFIX_MAX_SPEED = 25.0
-MARGIN = 1.0e-3  # m: kept clear of the bounding sphere and the t_open plane beyond the float32 rounding
+# m/s: the trunk world's divergence speed past thrust-on (the thrusting reference net reaches about
+# 30 m/s by the time its MUs pass the lowest target's planes): a reach of 0.3 m between two samples
+TRUNK_MAX_SPEED = 60.0
+MARGIN = 1.0e-3  # m: kept clear of the bounding sphere and the planes beyond the float32 rounding
+FAR = -1.0e6  # m: the shared world's target height (its planes are never crossed)
 
 
 @dataclass
@@ -74,8 +86,7 @@ class SharedPrefix:
         P = np.asarray(P, dtype=np.float64)
         ok = self.zc_min > P[:, 2] + self.open_offset + MARGIN
         if self.contact_on:
-            gap = np.linalg.norm(np.maximum(np.maximum(self.lo - P, P - self.hi), 0.0), axis=1)
-            ok &= gap > self.bound_radius + MARGIN
+            ok &= _box_gap(P, self.lo, self.hi) > self.bound_radius + MARGIN
         return ok
 
     def start(self, batch, stepped: np.ndarray | None = None) -> None:
@@ -89,18 +100,147 @@ class SharedPrefix:
             own = type(batch)(batch.sim, batch.scen[stepped], batch.rec_every, batch._snap_steps)
             own.advance(self.steps)
         n, wd = batch.n, batch.wd
-        for arr, val in ((batch.a.x, self.x), (batch.a.v, self.v), (batch.a.xc, self.xc)):
-            arr.assign(np.ascontiguousarray(np.broadcast_to(val, (n, *val.shape))))
-        if self.mu_rec is not None:
-            wd.mu_rec.assign(np.ascontiguousarray(np.broadcast_to(self.mu_rec, (n, *self.mu_rec.shape))))
-        if self.snap is not None:
-            wd.snap.assign(np.ascontiguousarray(np.broadcast_to(self.snap, (n, *self.snap.shape))))
+        _put(batch, 0, n, self.x, self.v, self.xc, self.mu_rec, self.snap)
         wd.step.fill_(self.steps)
-        wp.launch(_kprefix.attitude_advance, dim=n, inputs=[batch.m, wd, self.steps], device=batch.device,
+        wp.launch(_kprefix.attitude_advance, dim=n, inputs=[batch.m, wd, 0, self.steps], device=batch.device,
                   block_dim=1)
         batch.steps = self.steps
         if own is not None:
             batch.load_rows(own, np.flatnonzero(stepped))
+
+
+@dataclass
+class Trunk:
+    """The shared trajectory past thrust-on of worlds with the same ``controls``: its state at the
+    launch boundaries ``steps`` (G_1 < G_2 < ..., G_j = prefix step + j * steps_per_launch) and, for
+    each stretch [G_(j-1), G_j] (G_0: the thrust-on step), a box around all its nodes and the least MU
+    heights, inflated by ``reach``."""
+
+    controls: np.ndarray  # (9,) the controls in the table's units
+    steps: np.ndarray  # (J,) int
+    x: np.ndarray  # (J, n_nodes, 3) positions at steps[j]
+    v: np.ndarray
+    xc: np.ndarray
+    mu_rec: np.ndarray | None  # (frames, 4, 3) the trunk's MU recordings (those before steps[j] apply)
+    snap: np.ndarray | None  # (snapshots, n_nodes, 3) likewise
+    snap_steps: np.ndarray  # (snapshots,) int
+    rec_every: int
+    lo: np.ndarray  # (J, 3)
+    hi: np.ndarray
+    zc_min: np.ndarray  # (J,) least MU centroid height less reach
+    zt_min: np.ndarray  # (J,) least height the t_close plane tests (highest MU, or the centroid) less reach
+    reach: float
+    bound_radius: float
+    contact_on: bool
+    open_offset: float
+    close_offset: float
+    world_steps: int  # steps the trunk world stepped past thrust-on
+
+    def depth(self, P: np.ndarray) -> np.ndarray:
+        """(n,) int: how many stretches targets with CoM at P ((n, 3), m) leave alone: a world with
+        depth d > 0 joins its batch at steps[d - 1]; d = 0: at thrust-on."""
+        P = np.asarray(P, dtype=np.float64)
+        z = P[:, 2:3]
+        clear = (self.zc_min > z + self.open_offset + MARGIN) & (self.zt_min > z - self.close_offset + MARGIN)
+        if self.contact_on:
+            gap = _box_gap(P[:, None, :], self.lo[None], self.hi[None])
+            clear &= gap > self.bound_radius + MARGIN
+        return np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
+
+    def admit(self, batch, lo: int, hi: int, d: int) -> None:
+        """Rows [lo, hi) of ``batch`` (waiting at the thrust-on state; ``Batch.advance`` kept their
+        target attitude in step) join at steps[d - 1], where the batch now is: the trunk's state there
+        and the recordings made before it."""
+        G = int(self.steps[d - 1])
+        if batch.steps != G or lo != batch.active:
+            raise ValueError(f"rows {lo}:{hi} join at step {G}; the batch is at step {batch.steps} with "
+                             f"{batch.active} active rows")
+        rec = snap = None
+        if self.mu_rec is not None:
+            rec = self.mu_rec.copy()
+            rec[np.arange(len(rec)) * self.rec_every >= G] = np.nan
+        if self.snap is not None:
+            snap = self.snap.copy()
+            snap[self.snap_steps >= G] = np.nan
+        _put(batch, lo, hi, self.x[d - 1], self.v[d - 1], self.xc[d - 1], rec, snap)
+        wd = batch.wd
+        wd.step[lo:hi].fill_(G)
+        wd.phase[lo:hi].fill_(_types.PHASE_THRUST)
+        batch.active = hi
+
+
+def _box_gap(P, lo, hi):
+    """Distance from points P to the box [lo, hi] (0 inside), over the last axis."""
+    return np.linalg.norm(np.maximum(np.maximum(lo - P, P - hi), 0.0), axis=-1)
+
+
+def _put(batch, lo: int, hi: int, x, v, xc, mu_rec, snap) -> None:
+    """Rows [lo, hi) of ``batch``: one world's state and recordings, broadcast."""
+    wd = batch.wd
+    pairs = [(batch.a.x, x), (batch.a.v, v), (batch.a.xc, xc)]
+    pairs += [(wd.mu_rec, mu_rec)] if mu_rec is not None else []
+    pairs += [(wd.snap, snap)] if snap is not None else []
+    for arr, val in pairs:
+        arr[lo:hi].assign(np.ascontiguousarray(np.broadcast_to(val, (hi - lo, *val.shape))))
+
+
+class _Shared:
+    """The shared world: one world of ``sim`` with contact off and no trigger plane of its own, stepped
+    in stretches whose bounds it tracks (exactly, or sampled and inflated by ``reach``)."""
+
+    def __init__(self, sim, scen: np.ndarray, rec_every: int, snap_steps: np.ndarray, cap: float):
+        from .simulator import Batch
+
+        cfg, dev = sim.cfg, sim.device
+        self.sim, self.dev = sim, dev
+        self.b = Batch(sim, scen[None, :], rec_every, snap_steps)
+        self.b.wd.target_pos.assign(np.array([[0.0, 0.0, FAR]], np.float32))
+        self.sampled = self.b.fused or dev != "cpu"
+        # exact bounds need no speed bound beyond the usual divergence test
+        cap = min(cap, cfg.integrator.max_speed) if self.sampled else cfg.integrator.max_speed
+        self.cap = cap
+        self.b.m = sim._device_model(rec_every, snap_steps, contact=False, max_speed=cap)
+        # x' = x + dt v' with |v'| <= cap on every step of a world not flagged diverged
+        self.reach = SAMPLE_EVERY * cfg.integrator.dt * cap * (1 + 1e-6) if self.sampled else 0.0
+        self.lo = wp.zeros(3, dtype=float, device=dev)
+        self.hi = wp.zeros(3, dtype=float, device=dev)
+        self.zp = wp.zeros(2, dtype=float, device=dev)
+
+    def stretch(self, end: int):
+        """Step to ``end``; the bounds of every state from here to there: (lo, hi, zc_min, zmax_min),
+        inflated by ``reach``."""
+        b, nm, dev = self.b, self.sim.model, self.dev
+        self.lo.fill_(np.inf)
+        self.hi.fill_(-np.inf)
+        self.zp.fill_(np.inf)
+        if self.sampled:
+            def sample():
+                wp.launch(_kprefix.swept_bounds, dim=nm.n_nodes, inputs=[b.a.x, nm.n_knots, self.lo, self.hi,
+                                                                         self.zp], device=dev, block_dim=1)
+            sample()
+            while b.steps < end:
+                b.advance(min(SAMPLE_EVERY, end - b.steps))
+                sample()
+        else:  # one launch, bounds at every step
+            n = end - b.steps
+            wp.launch(_integrate.prefix_rollout, dim=1, inputs=[b.m, b.wd, b.a, b.b, n, self.lo, self.hi,
+                                                                self.zp], device=dev, block_dim=1)
+            if n % 2:
+                b.a, b.b = b.b, b.a
+            b.steps = end
+        r = self.reach
+        zp = self.zp.numpy().astype(np.float64) - r
+        return self.lo.numpy().astype(np.float64) - r, self.hi.numpy().astype(np.float64) + r, zp[0], zp[1]
+
+    def healthy(self, phase: int) -> bool:
+        """The shared world is in ``phase``, recorded no event and was never flagged diverged."""
+        w = self.b.world()
+        return (not w["bad"][0] and not w["status"][0] & _types.STATUS_DIVERGED and w["phase"][0] == phase
+                and w["open_step"][0] < 0 and w["close_step"][0] < 0)
+
+    def state(self):
+        x, v = self.b.state()
+        return x[0], v[0], self.b.a.xc.numpy()[0].copy()
 
 
 def compute(sim, rec_every: int, snap_steps: np.ndarray) -> SharedPrefix | None:
@@ -110,50 +250,63 @@ def compute(sim, rec_every: int, snap_steps: np.ndarray) -> SharedPrefix | None:
     S = sim.model.steps(cfg.mission.t_on)
     if S < SAMPLE_EVERY:
         return None
-    for cap in dict.fromkeys((min(PREFIX_MAX_SPEED, cfg.integrator.max_speed), cfg.integrator.max_speed)):
-        p = _step_prefix(sim, rec_every, snap_steps, S, cap)
-        if p is not None:
-            return p
+    tried = None
+    for cap in (PREFIX_MAX_SPEED, cfg.integrator.max_speed):
+        sh = _Shared(sim, SPACE.mean, rec_every, snap_steps, cap)
+        if sh.cap == tried:
+            break
+        tried = sh.cap
+        lo, hi, zc, _ = sh.stretch(S)
+        if not sh.healthy(_types.PHASE_FREE):
+            continue
+        x, v, xc = sh.state()
+        wd = sh.b.wd
+        return SharedPrefix(
+            steps=S, x=x, v=v, xc=xc,
+            mu_rec=wd.mu_rec.numpy()[0].copy() if rec_every else None,
+            snap=wd.snap.numpy()[0].copy() if len(snap_steps) else None,
+            lo=lo, hi=hi, zc_min=zc, reach=sh.reach, speed_cap=sh.cap,
+            bound_radius=float(sh.b.m.bound_radius),
+            contact_on=bool(cfg.contact.enabled), open_offset=cfg.mission.open_offset)
     return None
 
 
-def _step_prefix(sim, rec_every: int, snap_steps: np.ndarray, S: int, cap: float) -> SharedPrefix | None:
-    """The prefix world stepped to S, a node faster than ``cap`` (m/s) marking it diverged."""
-    from .simulator import Batch
-
-    cfg, nm, dev = sim.cfg, sim.model, sim.device
-    b = Batch(sim, SPACE.mean[None, :], rec_every, snap_steps)
-    b.m = sim._device_model(rec_every, snap_steps, contact=False, max_speed=cap)  # its target must not act
-    lo = wp.full(3, np.inf, dtype=float, device=dev)
-    hi = wp.full(3, -np.inf, dtype=float, device=dev)
-    zc = wp.full(1, np.inf, dtype=float, device=dev)
-
-    def sample():
-        wp.launch(_kprefix.swept_bounds, dim=nm.n_nodes, inputs=[b.a.x, nm.n_knots, lo, hi, zc], device=dev,
-                  block_dim=1)
-
-    if b.fused or dev != "cpu":
-        sample()
-        while b.steps < S:
-            b.advance(min(SAMPLE_EVERY, S - b.steps))
-            sample()
-        # x' = x + dt v' with |v'| <= cap on every step of a world not flagged diverged
-        reach = SAMPLE_EVERY * cfg.integrator.dt * cap * (1 + 1e-6)
-    else:  # one launch, bounds at every step
-        wp.launch(_integrate.prefix_rollout, dim=1, inputs=[b.m, b.wd, b.a, b.b, S, lo, hi, zc], device=dev,
-                  block_dim=1)
-        if S % 2:
-            b.a, b.b = b.b, b.a
-        b.steps = S
-        reach = 0.0
-    w = b.world()
-    if w["bad"][0] or w["status"][0] & _types.STATUS_DIVERGED or w["phase"][0] != _types.PHASE_FREE:
+def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndarray,
+                  controls: np.ndarray) -> Trunk | None:
+    """Step the trunk of ``controls`` ((9,) in the table's units) on from the prefix, one launch of the
+    batch (``steps_per_launch``) at a time, until the close timeout or until no target of the parameter
+    space could still leave it alone; None where no stretch is usable."""
+    cfg, nm = sim.cfg, sim.model
+    K = cfg.integrator.steps_per_launch
+    last = nm.steps(cfg.mission.t_on) + nm.steps(cfg.mission.close_timeout)  # the timeout step
+    ms = cfg.mission
+    z_low = float(SPACE.lower[SPACE.index("Z_D")])  # m: the lowest target
+    close_all = ms.close_trigger == "all"
+    scen = SPACE.mean.copy()
+    scen[9:18] = controls
+    sh = _Shared(sim, scen, rec_every, snap_steps, TRUNK_MAX_SPEED)
+    prefix.start(sh.b)
+    rows = []
+    while sh.b.steps + K <= last:
+        lo, hi, zc, zmax = sh.stretch(sh.b.steps + K)
+        if not sh.healthy(_types.PHASE_THRUST):
+            # a divergence is flagged within 2 BAD_EVERY steps: the stretch before may hold it too
+            rows = rows[:-1]
+            break
+        zt = zmax if close_all else zc
+        if zc <= z_low + ms.open_offset + MARGIN or zt <= z_low - ms.close_offset + MARGIN:
+            break  # every target's planes may be crossed here
+        rows.append((sh.b.steps, *sh.state(), lo, hi, zc, zt))
+    if not rows:
         return None
-    x, v = b.state()
-    return SharedPrefix(
-        steps=S, x=x[0], v=v[0], xc=b.a.xc.numpy()[0].copy(),
-        mu_rec=b.wd.mu_rec.numpy()[0].copy() if rec_every else None,
-        snap=b.wd.snap.numpy()[0].copy() if len(snap_steps) else None,
-        lo=lo.numpy().astype(np.float64) - reach, hi=hi.numpy().astype(np.float64) + reach,
-        zc_min=float(zc.numpy()[0]) - reach, reach=reach, speed_cap=cap, bound_radius=float(b.m.bound_radius),
-        contact_on=bool(cfg.contact.enabled), open_offset=cfg.mission.open_offset)
+    wd = sh.b.wd
+    col = list(zip(*rows, strict=True))
+    return Trunk(
+        controls=np.asarray(controls, float).copy(), steps=np.array(col[0], np.int64),
+        x=np.stack(col[1]), v=np.stack(col[2]), xc=np.stack(col[3]),
+        mu_rec=wd.mu_rec.numpy()[0].copy() if rec_every else None,
+        snap=wd.snap.numpy()[0].copy() if len(snap_steps) else None,
+        snap_steps=np.asarray(snap_steps, np.int64), rec_every=rec_every,
+        lo=np.stack(col[4]), hi=np.stack(col[5]), zc_min=np.array(col[6]), zt_min=np.array(col[7]),
+        reach=sh.reach, bound_radius=float(sh.b.m.bound_radius), contact_on=bool(cfg.contact.enabled),
+        open_offset=ms.open_offset, close_offset=ms.close_offset, world_steps=sh.b.steps - prefix.steps)

@@ -51,8 +51,10 @@ class Results:
     success: np.ndarray
     status: np.ndarray
     steps: np.ndarray
-    """(n,) integration steps from t = 0 to each world's t_end. Worlds that started from the shared
-    prefix (``meta['prefix_worlds']`` of them) stepped ``meta['prefix_steps']`` fewer themselves."""
+    """(n,) integration steps from t = 0 to each world's t_end. Worlds that joined the shared
+    trajectory (``meta['prefix_worlds']`` of them, ``meta['trunk_worlds']`` past thrust-on) did not
+    step ``meta['shared_steps']`` of them (in all) themselves; the shared world stepped
+    ``meta['shared_world_steps']`` in this run (0 when kept from an earlier one)."""
     mu_times: np.ndarray | None = None
     """(T,) recording times, s."""
     mu_positions: np.ndarray | None = None
@@ -129,6 +131,12 @@ class Results:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(self.summary(), indent=2))
         return path
+
+    def take(self, idx) -> Results:
+        """The results of scenarios ``idx`` (an index array), in that order."""
+        kw = {k: None if getattr(self, k) is None else getattr(self, k)[idx]
+              for k in ("inputs", *SCALARS, "mu_positions", "snapshots", "final_positions")}
+        return Results(**kw, mu_times=self.mu_times, snapshot_times=self.snapshot_times, meta=dict(self.meta))
 
     @staticmethod
     def concatenate(parts: list[Results]) -> Results:

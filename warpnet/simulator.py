@@ -74,6 +74,7 @@ class Simulator:
         self.progress = progress
         self._model_data: dict = {}
         self._prefixes: dict = {}  # (rec_every, snapshot steps) -> SharedPrefix | None
+        self._trunks: dict = {}  # (rec_every, snapshot steps, controls) -> Trunk | None
 
     # ------------------------------------------------------------------ public API
     def run(
@@ -114,8 +115,8 @@ class Simulator:
         res = Results.concatenate(parts)
         res.meta["step_s"] = sum(p.meta["step_s"] for p in parts)
         res.meta["score_s"] = sum(p.meta["score_s"] for p in parts)
-        res.meta["prefix_s"] = sum(p.meta["prefix_s"] for p in parts)
-        res.meta["prefix_worlds"] = sum(p.meta["prefix_worlds"] for p in parts)
+        for k in ("prefix_s", "prefix_worlds", "trunk_worlds", "shared_steps", "shared_world_steps"):
+            res.meta[k] = sum(p.meta[k] for p in parts)
         res.meta["prefix_steps"] = max(p.meta["prefix_steps"] for p in parts)
         wall = time.perf_counter() - t0
         res.meta.update({"device": self.device, "preset": cfg.name, "dt": dt, "wall_s": wall,
@@ -133,6 +134,18 @@ class Simulator:
         where there is none (option off, thrust from t = 0, or the prefix world diverged)."""
         return self._shared_prefix(*self._recording(record_mu, record_rate, snapshot_times))[0]
 
+    def shared_trunk(self, controls, record_mu: bool = False, record_rate: float = 10.0,
+                     snapshot_times=()) -> _prefix.Trunk | None:
+        """The shared trajectory past thrust-on of worlds with ``controls`` ((9,) psi_1..F_T in the
+        table's units), as runs of worlds that all have these controls use it (:mod:`warpnet.prefix`);
+        computed on first use and kept; None where there is none."""
+        controls = CONTROL_SPACE.validate(np.atleast_2d(controls), what="controls")[0]
+        rec_every, snap_steps = self._recording(record_mu, record_rate, snapshot_times)
+        prefix = self._shared_prefix(rec_every, snap_steps)[0]
+        if prefix is None or not self.cfg.integrator.shared_trunk:
+            return None
+        return self._trunk(prefix, rec_every, snap_steps, controls)[0]
+
     def _shared_prefix(self, rec_every: int, snap_steps: np.ndarray):
         """(the prefix or None, seconds this call spent computing it: 0 when kept from before)."""
         if not self.cfg.integrator.shared_prefix:
@@ -144,9 +157,19 @@ class Simulator:
         self._prefixes[key] = _prefix.compute(self, rec_every, snap_steps)
         return self._prefixes[key], time.perf_counter() - t0
 
+    def _trunk(self, prefix, rec_every: int, snap_steps: np.ndarray, controls: np.ndarray):
+        """(the trunk of ``controls`` or None, seconds this call spent computing it)."""
+        key = (rec_every, tuple(snap_steps.tolist()), tuple(np.asarray(controls, float).tolist()))
+        if key in self._trunks:
+            return self._trunks[key], 0.0
+        t0 = time.perf_counter()
+        self._trunks[key] = _prefix.compute_trunk(self, prefix, rec_every, snap_steps, controls)
+        return self._trunks[key], time.perf_counter() - t0
+
     def forget_prefix(self) -> None:
-        """Drop the kept shared prefixes (the next run computes its own: benchmarks time it)."""
+        """Drop the kept shared prefixes and trunks (the next run computes its own: benchmarks time it)."""
         self._prefixes.clear()
+        self._trunks.clear()
 
     def scenarios(self, inputs, controller: Controller | None = None, observations=None) -> np.ndarray:
         """The validated ``(n, 18)`` scenario matrix a run would simulate (controls filled in)."""
@@ -355,8 +378,21 @@ class Simulator:
 
     def _run_chunk(self, scen, rec_every, snap_steps, keep_final, show) -> Results:
         n = len(scen)
+        K = self.cfg.integrator.steps_per_launch
         prefix, prefix_s = self._shared_prefix(rec_every, snap_steps)
-        use = prefix.eligible(scen) if prefix is not None else np.zeros(n, bool)
+        # where each world joins: -1 at t = 0, 0 at thrust-on (the prefix), d > 0 d launches later (trunk)
+        entry = np.full(n, -1)
+        trunk, shared_world = None, prefix.steps if prefix is not None and prefix_s else 0
+        if prefix is not None:
+            entry[prefix.eligible(scen)] = 0
+            ctrl = scen[:, 9:18]
+            if self.cfg.integrator.shared_trunk and n > 1 and (ctrl == ctrl[0]).all() and (entry == 0).any():
+                trunk, trunk_s = self._trunk(prefix, rec_every, snap_steps, ctrl[0])
+                prefix_s += trunk_s
+                if trunk is not None:
+                    shared_world += trunk.world_steps if trunk_s else 0
+                    on = entry == 0
+                    entry[on] = trunk.depth(SPACE.to_si(scen[on])[:, 0:3])
         if self.device == "cpu" and self.kernel != "fused":
             nthreads = self.cfg.integrator.cpu_threads or os.cpu_count() or 1
         else:  # one GPU stream; Warp's CPU tile arena (fused kernel) is not safe across threads
@@ -364,7 +400,6 @@ class Simulator:
         nlanes = max(1, min(nthreads, n))
         bounds = np.linspace(0, n, nlanes + 1).astype(int)
         max_steps = self._max_steps()
-        K = self.cfg.integrator.steps_per_launch
         bar = None
         if show:
             from tqdm.auto import tqdm
@@ -379,13 +414,20 @@ class Simulator:
         def lane(k):
             t0 = time.perf_counter()
             lo, hi = bounds[k], bounds[k + 1]
-            b = Batch(self, scen[lo:hi], rec_every, snap_steps)
-            if use[lo:hi].any():
-                prefix.start(b, stepped=~use[lo:hi])
+            order = np.argsort(entry[lo:hi], kind="stable")  # rows by the step at which they join
+            e = entry[lo:hi][order]
+            b = Batch(self, scen[lo:hi][order], rec_every, snap_steps)
+            if (e >= 0).any():
+                prefix.start(b, stepped=e < 0)
+                b.active = int((e <= 0).sum())
                 if bar is not None:
                     with bar_lock:
                         bar.update(b.steps)
             while b.steps < max_steps:
+                if b.active < b.n:  # the rows whose target could act from this launch on join here
+                    d = (b.steps - prefix.steps) // K
+                    if d > 0 and (c := int((e == d).sum())) > 0:
+                        trunk.admit(b, b.active, b.active + c, d)
                 b.advance(K)
                 if bar is not None:
                     with bar_lock:
@@ -399,7 +441,7 @@ class Simulator:
             if bar is not None:
                 with bar_lock:
                     bar.update(max(0, max_steps - b.steps))
-            r = b.results(keep_final)
+            r = b.results(keep_final).take(np.argsort(order))
             with bar_lock:
                 timing["step_s"] = max(timing["step_s"], t1 - t0)
                 timing["score_s"] = max(timing["score_s"], time.perf_counter() - t1)
@@ -420,8 +462,11 @@ class Simulator:
         res = Results.concatenate(parts)
         timing["step_s"] += prefix_s
         res.meta.update(timing)
-        res.meta.update({"prefix_s": prefix_s, "prefix_worlds": int(use.sum()),
-                         "prefix_steps": prefix.steps if prefix is not None else 0})
+        on_step = prefix.steps if prefix is not None else 0
+        joined = np.where(entry > 0, on_step + entry * K, on_step)[entry >= 0]
+        res.meta.update({"prefix_s": prefix_s, "prefix_worlds": int((entry >= 0).sum()),
+                         "prefix_steps": on_step, "trunk_worlds": int((entry > 0).sum()),
+                         "shared_steps": int(joined.sum()), "shared_world_steps": shared_world})
         return res
 
 
@@ -445,6 +490,7 @@ class Batch:
         self.wd = sim._world_data(scen, rec_every, len(snap_steps))
         self.a, self.b = sim._states(self.n)
         self.steps = 0
+        self.active = self.n  # rows [0, active) are stepped; the others wait to join (warpnet.prefix.Trunk)
         self._graphs: dict = {}
         self.fused = sim.kernel == "fused"
         self._att = None  # the fused kernel's attitude-ahead buffers (allocated on first use)
@@ -474,10 +520,10 @@ class Batch:
             if self._att is None:
                 self._att = _fused.attitude_buffers(self.n, K, self.device)
             for lo, hi in _fused.launch_spans(self.steps, n_steps, K, self.rec_every, self._snap_steps):
-                _fused.launch_fused(self.m, self.wd, self.a, self._att, self.n, nn, hi - lo, self._npt,
+                _fused.launch_fused(self.m, self.wd, self.a, self._att, self.active, nn, hi - lo, self._npt,
                                     self.device, self.sim.cfg.integrator.fast_math)
         elif self.device == "cpu":
-            _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.n, n_steps, self.device)
+            _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.active, n_steps, self.device)
             if n_steps % 2:
                 self.a, self.b = self.b, self.a
         else:
@@ -485,19 +531,22 @@ class Batch:
             for _ in range(n_steps // K):
                 wp.capture_launch(self._graph(K))
             for _ in range(n_steps % K):
-                _integrate.launch_step(self.m, self.wd, self.a, self.b, self.n, nn, self.device)
+                _integrate.launch_step(self.m, self.wd, self.a, self.b, self.active, nn, self.device)
                 self.a, self.b = self.b, self.a
+        if self.active < self.n:  # the rows waiting to join: their target attitude keeps in step
+            wp.launch(_kprefix.attitude_advance, dim=self.n - self.active,
+                      inputs=[self.m, self.wd, self.active, n_steps], device=self.device, block_dim=1)
         self.steps += n_steps
 
     def _graph(self, K: int):
-        key = (id(self.a.x), K)
+        key = (id(self.a.x), K, self.active)
         if key not in self._graphs:
-            nn = self.sim.model.n_nodes
+            nn, n = self.sim.model.n_nodes, self.active
             wp.load_module(_integrate, device=self.device)
             with wp.ScopedCapture(device=self.device) as cap:
                 for _ in range(K // 2):
-                    _integrate.launch_step(self.m, self.wd, self.a, self.b, self.n, nn, self.device)
-                    _integrate.launch_step(self.m, self.wd, self.b, self.a, self.n, nn, self.device)
+                    _integrate.launch_step(self.m, self.wd, self.a, self.b, n, nn, self.device)
+                    _integrate.launch_step(self.m, self.wd, self.b, self.a, n, nn, self.device)
             self._graphs[key] = cap.graph
         return self._graphs[key]
 

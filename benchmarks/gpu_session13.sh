@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Session 13 on one GPU (results: benchmarks/results/<card>_session13/): the shared trunk past
+# thrust-on (integrator.shared_trunk, warpnet/prefix.py) in Fixed-Control runs, against the prefix
+# alone and against every world stepped from t = 0, in the same call on the same card.
+#   a: the most wanted first: whole captures of 2,500 (trunk, prefix only, none), the 2,500-run
+#      study (trunk), parity (fused against reference kernels; trunk against none, bit for bit),
+#      the 20,000-run study, the PPO batch, the 2,500-run study without the shared trajectory
+#   x: two blocks per SM (launch bounds (608, 2): 48 registers) against one, packed-net stepping
+#      at 10,000 worlds, in a scratch copy of the tree
+set -u
+export PYTHONUNBUFFERED=1
+OUT=${OUT:-runs/gpu13}; mkdir -p "$OUT"; export OUT
+nvidia-smi -L | tee "$OUT/card.txt"
+export PYTHONPATH=/tmp/site:$PWD
+q() { grep -v -i "warn" | grep -v "^Module\|^Warp" ; }
+B="python3 -m benchmarks --device cuda:0"
+# rollout NAME PREFIX(0|1) TRUNK(0|1): whole captures of 2,500 worlds
+rollout() { echo "$1 shared_prefix=$2 shared_trunk=$3"; WARPNET_SHARED_PREFIX=$2 WARPNET_SHARED_TRUNK=$3 BENCH_SIZES=2500 \
+  timeout 200 $B -k rollout_reference --repeats 1 --out "$OUT/$1_rollout.json" 2>&1 | q | grep "wall\|diverged\|knot\|success"; }
+sfixed() { WARPNET_SHARED_PREFIX=$1 timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_p$1.json" 2>&1 | q | grep "_s\["
+  rm -rf "$OUT"/saltelli_fixed_M500; }
+PART=${1:-a}
+case "$PART" in
+  a) rollout trunk 1 1; rollout prefix 1 0; rollout none 0 0; sfixed 1
+     timeout 200 $B -k kernel_parity --out "$OUT/parity.json" 2>&1 | q | grep "differing\|diverged"
+     timeout 300 $B -k saltelli_all --out "$OUT/saltelli_all.json" 2>&1 | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000
+     timeout 100 $B -k ppo_batch --out "$OUT/ppo_batch.json" 2>&1 | q | grep "wall\|diverged"
+     sfixed 0; rollout trunk_b 1 1 ;;
+  x) S="BENCH_SIZES=10000"
+     env $S timeout 120 $B -k steps_reference --out "$OUT/steps_1block.json" 2>&1 | q | grep knot
+     rm -rf /tmp/exp && mkdir /tmp/exp && cp -r benchmarks kernels warpnet uq pyproject.toml /tmp/exp/
+     sed -i 's/launch_bounds=(threads, 1)/launch_bounds=(threads, 2)/' /tmp/exp/kernels/fused.py
+     grep -c "launch_bounds=(threads, 2)" /tmp/exp/kernels/fused.py
+     (cd /tmp/exp && PYTHONPATH=/tmp/site:/tmp/exp env $S timeout 200 $B -k steps_reference \
+        --out "$OUT/steps_2blocks.json" 2>&1 | q | grep knot)
+     env $S timeout 120 $B -k steps_reference --out "$OUT/steps_1block_b.json" 2>&1 | q | grep knot ;;
+esac
