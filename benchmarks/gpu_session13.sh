@@ -7,6 +7,9 @@
 #      the 20,000-run study, the PPO batch, the 2,500-run study without the shared trajectory
 #   x: two blocks per SM (launch bounds (608, 2): 48 registers) against one, packed-net stepping
 #      at 10,000 worlds, in a scratch copy of the tree
+#   b: after the plot workers (uq/plotjobs.py): the 2,500-run study twice, fast math (captures and
+#      study), 10,000 captures, the 20,000-run study without and with the shared prefix, scaling;
+#      everything in one archive, $OUT/../gpu13b.tgz (a call returns a limited number of files)
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu13}; mkdir -p "$OUT"; export OUT
@@ -17,8 +20,10 @@ B="python3 -m benchmarks --device cuda:0"
 # rollout NAME PREFIX(0|1) TRUNK(0|1): whole captures of 2,500 worlds
 rollout() { echo "$1 shared_prefix=$2 shared_trunk=$3"; WARPNET_SHARED_PREFIX=$2 WARPNET_SHARED_TRUNK=$3 BENCH_SIZES=2500 \
   timeout 200 $B -k rollout_reference --repeats 1 --out "$OUT/$1_rollout.json" 2>&1 | q | grep "wall\|diverged\|knot\|success"; }
-sfixed() { WARPNET_SHARED_PREFIX=$1 timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_p$1.json" 2>&1 | q | grep "_s\["
+sfixed() { WARPNET_SHARED_PREFIX=$1 timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_p$1${2:-}.json" 2>&1 | q | grep "_s\["
   rm -rf "$OUT"/saltelli_fixed_M500; }
+sall() { echo "saltelli_all shared_prefix=$1"; WARPNET_SHARED_PREFIX=$1 timeout 300 $B -k saltelli_all --out "$OUT/saltelli_all_p$1.json" 2>&1 | q | grep "_s\["
+  rm -rf "$OUT"/saltelli_all_M1000; }
 PART=${1:-a}
 case "$PART" in
   a) rollout trunk 1 1; rollout prefix 1 0; rollout none 0 0; sfixed 1
@@ -34,4 +39,11 @@ case "$PART" in
      (cd /tmp/exp && PYTHONPATH=/tmp/site:/tmp/exp env $S timeout 200 $B -k steps_reference \
         --out "$OUT/steps_2blocks.json" 2>&1 | q | grep knot)
      env $S timeout 120 $B -k steps_reference --out "$OUT/steps_1block_b.json" 2>&1 | q | grep knot ;;
+  b) sfixed 1 _a; sfixed 1 _b
+     export WARPNET_FAST_MATH=1; rollout fast 1 1; sfixed 1 _fast; unset WARPNET_FAST_MATH
+     echo "10,000 captures"; BENCH_SIZES=10000 timeout 200 $B -k rollout_reference --repeats 1 \
+       --out "$OUT/trunk_rollout_10k.json" 2>&1 | q | grep "wall\|diverged\|knot"
+     sall 0; sall 1
+     timeout 300 $B -k scaling --repeats 3 --out "$OUT/scaling.json" 2>&1 | q | tail -3
+     (cd "$OUT" && tar czf ../gpu13b.tgz . ) ;;
 esac

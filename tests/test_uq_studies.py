@@ -255,3 +255,32 @@ def test_plots_written(tmp_path):
     p5 = plot_perturbation_vs_mc(pert, uq.load(mc.to_json(tmp_path / "mc.json")), tmp_path / "pm2.png")
     for p in (p1, p2, p3, p4, p5):
         assert _nonempty(p) and p.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plot_workers_draw_what_this_process_draws(tmp_path, monkeypatch):
+    from uq.functions import ishigami, ishigami_space
+    from uq.plotjobs import PlotJobs, workers_for
+    from uq.plots import plot_scatter, plot_sobol
+
+    d = uq.SaltelliDesign(ishigami_space(), 64, seed=0, full_space=None)
+    res = uq.sobol(lambda X: {"a": ishigami(X)}, d, n_boot=20)
+    jobs = [("plot_sobol", (res,), tmp_path / "w_s.png", {}),
+            ("plot_scatter", (d.X_sub, d.names, res.data), tmp_path / "w_sc.png", {"output": "a"})]
+    with PlotJobs(2) as pj:
+        assert pj.draw(jobs) == [tmp_path / "w_s.png", tmp_path / "w_sc.png"]
+    # the same bytes as drawn here
+    assert plot_sobol(res, tmp_path / "s.png").read_bytes() == (tmp_path / "w_s.png").read_bytes()
+    assert (plot_scatter(d.X_sub, d.names, res.data, tmp_path / "sc.png", output="a").read_bytes()
+            == (tmp_path / "w_sc.png").read_bytes())
+    # a worker that died: its plots are drawn here, with a warning
+    pj = PlotJobs(1)
+    pj._procs[0].kill()
+    pj._procs[0].wait()
+    with pytest.warns(RuntimeWarning, match="plot worker failed"):
+        pj.draw([("plot_sobol", (res,), tmp_path / "again.png", {})])
+    assert (tmp_path / "again.png").read_bytes() == (tmp_path / "s.png").read_bytes()
+    # workers only where cores are spare
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    assert workers_for(4) == 0
+    monkeypatch.setattr("os.cpu_count", lambda: 16)
+    assert workers_for(4) == 4 and workers_for(20) == 14

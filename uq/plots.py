@@ -37,7 +37,12 @@ def plot_sobol(result: SobolResult, path: str | Path, *, outputs: Sequence[str] 
     """
     outputs = list(outputs or result.outputs)
     p = len(result.inputs)
-    fig = Figure(figsize=(max(5.0, 0.55 * p + 2), 2.8 * len(outputs)), layout="constrained")
+    # fixed margins (inches): a constrained layout would double the drawing time
+    W, row, top, bottom = max(5.0, 0.55 * p + 2), 2.8, 0.3, 0.9 if p > 6 else 0.4
+    H = row * len(outputs)
+    fig = Figure(figsize=(W, H))
+    fig.subplots_adjust(left=0.8 / W, right=1 - 0.15 / W, top=1 - top / H, bottom=bottom / H,
+                        hspace=(top + bottom) / (row - top - bottom))
     axes = fig.subplots(len(outputs), 1, squeeze=False)[:, 0]
     x = np.arange(p)
     w = 0.38
@@ -85,13 +90,17 @@ def plot_scatter(X: np.ndarray, names: Sequence[str], outputs: Mapping[str, np.n
     p = len(names)
     ncol = min(p, 6)
     nrow = -(-p // ncol)
-    fig = Figure(figsize=(2.4 * ncol, 2.1 * nrow), layout="constrained")
+    # fixed margins and plain markers: a third of the time of a constrained layout of scatter collections
+    w, h = 2.4 * ncol, 2.1 * nrow
+    fig = Figure(figsize=(w, h))
+    fig.subplots_adjust(left=0.55 / w, right=1 - 0.1 / w, bottom=0.45 / h, top=1 - 0.12 / h, wspace=0.3,
+                        hspace=0.45 * 2.1 / 1.6)
     axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
     for j, ax in enumerate(axes):
         if j >= p:
             ax.set_axis_off()
             continue
-        ax.scatter(X[rows, j], y[rows], s=3, alpha=0.4, lw=0)
+        ax.plot(X[rows, j], y[rows], ".", ms=2.2, alpha=0.4, mew=0)
         ax.set_xlabel(names[j], fontsize=8)
         if j % ncol == 0:
             ax.set_ylabel(output, fontsize=8)

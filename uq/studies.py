@@ -12,7 +12,7 @@ Until a trained policy exists the Active-Control studies run with whatever contr
 
 from __future__ import annotations
 
-import threading
+import contextlib
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +27,7 @@ from .estimators import SobolResult, analyze_sobol
 from .evaluators import LOG1P_CQI, Transforms, evaluate, simulator_evaluator
 from .montecarlo import MCResult, Normal, mc_design, mc_result
 from .perturbation import PerturbationResult, perturbation
+from .plotjobs import PlotJobs, workers_for
 from .results import load_npz, read_json, save_npz, save_outputs, to_jsonable, write_json
 
 __all__ = ["StudyResult", "run_sobol_study", "fixed_control_sobol", "active_control_sobol",
@@ -93,11 +94,12 @@ def _check_same(stored: Mapping, now: Mapping, path: Path) -> None:
                          "use the same settings or another output directory")
 
 
-def _preload_plots(plots: bool, out) -> None:
-    """Import matplotlib on a thread while the rows are evaluated: the study's plots need it at the
-    end, and the evaluation mostly waits on the device or on released-GIL launches."""
+def _plot_jobs(plots: bool, out, n_plots: int):
+    """The study's plot workers (:mod:`uq.plotjobs`), started before its rows are evaluated so that
+    they import matplotlib meanwhile; a null context where nothing is plotted."""
     if plots and out is not None:
-        threading.Thread(target=lambda: __import__("uq.plots"), daemon=True).start()
+        return PlotJobs(workers_for(n_plots))
+    return contextlib.nullcontext()
 
 
 def _run_rows(evaluator, X: np.ndarray, out: Path | None, tag: str, meta: dict, chunk_size: int | None,
@@ -151,24 +153,25 @@ def run_sobol_study(name: str, evaluator, design: SaltelliDesign, *, out: str | 
         _prepare(out, ["design.npz", "sobol.json"], resume)
     cfg = {"study": name, **dict(config or {})}
     meta = {"study": name, "design": design.config(), "config": cfg}
-    _preload_plots(plots, out)
-    outs, files, info = _run_rows(evaluator, design.X, out, "", meta, chunk_size, resume, progress,
-                                  {"X_sub": design.X_sub})
-    t0 = time.perf_counter()
-    res = analyze_sobol(design, outs, n_boot=n_boot, conf_level=conf_level, seed=boot_seed,
-                        transforms=transforms, config=cfg)
-    info["analyse_s"] = time.perf_counter() - t0
-    outs = res.data
-    info["total_s"] = time.perf_counter() - t_start  # up to the JSON; plots come after
-    res.config["timings"] = to_jsonable(info)
-    if out is not None:
-        files["json"] = res.to_json(out / "sobol.json")
-        if plots:
-            from .plots import plot_scatter, plot_sobol
-            files["sobol_png"] = plot_sobol(res, out / "sobol.png")
-            for k in outs:
-                files[f"scatter_{k}_png"] = plot_scatter(design.X_sub, design.names, outs,
-                                                         out / f"scatter_{k}.png", output=k)
+    with _plot_jobs(plots, out, 1 + 2 + len(transforms or {})) as pj:
+        outs, files, info = _run_rows(evaluator, design.X, out, "", meta, chunk_size, resume, progress,
+                                      {"X_sub": design.X_sub})
+        t0 = time.perf_counter()
+        res = analyze_sobol(design, outs, n_boot=n_boot, conf_level=conf_level, seed=boot_seed,
+                            transforms=transforms, config=cfg)
+        info["analyse_s"] = time.perf_counter() - t0
+        outs = res.data
+        info["total_s"] = time.perf_counter() - t_start  # up to the JSON; plots come after
+        res.config["timings"] = to_jsonable(info)
+        if out is not None:
+            files["json"] = res.to_json(out / "sobol.json")
+        if pj is not None:
+            jobs = [("plot_sobol", (res,), out / "sobol.png", {})]
+            jobs += [("plot_scatter", (design.X_sub, design.names, outs), out / f"scatter_{k}.png",
+                      {"output": k}) for k in outs]
+            paths = pj.draw(jobs)
+            files["sobol_png"] = paths[0]
+            files.update({f"scatter_{k}_png": pth for k, pth in zip(outs, paths[1:], strict=True)})
     return StudyResult(name=name, result=res, outputs=outs, files=files, timings=info)
 
 
@@ -267,46 +270,46 @@ def perturbation_vs_mc(sim, controller=None, *, names: Sequence[str] = POSITION,
     files: dict[str, Path] = {}
     if out is not None:
         _prepare(out, ["perturbation.json", "mc_design.npz", "perturbation_vs_mc.json"], resume)
-    _preload_plots(plots, out)
-    sig = np.broadcast_to(np.asarray(sigma, float), (len(names),))
-    ppath = None if out is None else out / "perturbation.json"
-    t0 = time.perf_counter()
-    request = to_jsonable({"inputs": list(names), "nominal": nominal, "sigma": sig, "delta": delta,
-                           "scheme": scheme, "controller": _describe(controller), "base": _base_dict(base),
-                           "outputs": list(outputs)})
-    if ppath is not None and ppath.exists():
-        pert = PerturbationResult.load(ppath)
-        _check_same(pert.config.get("request", {}), request, ppath)
-    else:
-        pert = perturbation(ev, nominal, sig, delta, scheme, space=list(names), base=base, transforms=tr)
-        pert.config["request"] = request
-        if ppath is not None:
-            files["perturbation"] = pert.to_json(ppath)
-    t_pert = time.perf_counter() - t0
-    d = mc_design(nominal, [Normal(s) for s in sig], n_mc, seed, space=list(names), base=base,
-                  truncate=truncate)
-    meta = {"study": "perturbation_vs_mc", "mc": d.config(), "controller": _describe(controller),
-            "base": _base_dict(base)}
-    outs, f2, info = _run_rows(ev, d.X, out, "mc_", meta, chunk_size, resume, progress, {"U": d.U})
-    files.update(f2)
-    mc = mc_result(d, outs, transforms=tr, config={"controller": _describe(controller)})
-    comp = {k: {"perturbation_mean": pert.mean[k], "mc_mean": mc.outputs[k].mean,
-                "mc_se_mean": mc.outputs[k].se_mean, "perturbation_variance": pert.variance[k],
-                "mc_variance": mc.outputs[k].variance,
-                "variance_ratio": (pert.variance[k] / mc.outputs[k].variance
-                                   if mc.outputs[k].variance > 0 else None),
-                "mc_n_used": mc.outputs[k].n_used}
-            for k in pert.mean if k in mc.outputs}
-    info.update({"perturbation_s": t_pert, "perturbation_runs": pert.n_runs})
-    summary = {"kind": "perturbation_vs_mc", "inputs": list(names), "sigma": sig, "delta": pert.delta,
-               "scheme": scheme, "n_mc": n_mc, "seed": seed, "truncate": truncate, "comparison": comp,
-               "timings": info}
-    if out is not None:
-        files["montecarlo"] = mc.to_json(out / "montecarlo.json")
-        files["json"] = write_json(out / "perturbation_vs_mc.json", summary)
-    if out is not None and plots:
-        from .plots import plot_perturbation_vs_mc
-        files["png"] = plot_perturbation_vs_mc(pert, mc, out / "perturbation_vs_mc.png")
+    with _plot_jobs(plots, out, 1) as pj:
+        sig = np.broadcast_to(np.asarray(sigma, float), (len(names),))
+        ppath = None if out is None else out / "perturbation.json"
+        t0 = time.perf_counter()
+        request = to_jsonable({"inputs": list(names), "nominal": nominal, "sigma": sig, "delta": delta,
+                               "scheme": scheme, "controller": _describe(controller),
+                               "base": _base_dict(base), "outputs": list(outputs)})
+        if ppath is not None and ppath.exists():
+            pert = PerturbationResult.load(ppath)
+            _check_same(pert.config.get("request", {}), request, ppath)
+        else:
+            pert = perturbation(ev, nominal, sig, delta, scheme, space=list(names), base=base, transforms=tr)
+            pert.config["request"] = request
+            if ppath is not None:
+                files["perturbation"] = pert.to_json(ppath)
+        t_pert = time.perf_counter() - t0
+        d = mc_design(nominal, [Normal(s) for s in sig], n_mc, seed, space=list(names), base=base,
+                      truncate=truncate)
+        meta = {"study": "perturbation_vs_mc", "mc": d.config(), "controller": _describe(controller),
+                "base": _base_dict(base)}
+        outs, f2, info = _run_rows(ev, d.X, out, "mc_", meta, chunk_size, resume, progress, {"U": d.U})
+        files.update(f2)
+        mc = mc_result(d, outs, transforms=tr, config={"controller": _describe(controller)})
+        comp = {k: {"perturbation_mean": pert.mean[k], "mc_mean": mc.outputs[k].mean,
+                    "mc_se_mean": mc.outputs[k].se_mean, "perturbation_variance": pert.variance[k],
+                    "mc_variance": mc.outputs[k].variance,
+                    "variance_ratio": (pert.variance[k] / mc.outputs[k].variance
+                                       if mc.outputs[k].variance > 0 else None),
+                    "mc_n_used": mc.outputs[k].n_used}
+                for k in pert.mean if k in mc.outputs}
+        info.update({"perturbation_s": t_pert, "perturbation_runs": pert.n_runs})
+        summary = {"kind": "perturbation_vs_mc", "inputs": list(names), "sigma": sig, "delta": pert.delta,
+                   "scheme": scheme, "n_mc": n_mc, "seed": seed, "truncate": truncate, "comparison": comp,
+                   "timings": info}
+        if out is not None:
+            files["montecarlo"] = mc.to_json(out / "montecarlo.json")
+            files["json"] = write_json(out / "perturbation_vs_mc.json", summary)
+        if pj is not None:
+            job = ("plot_perturbation_vs_mc", (pert, mc), out / "perturbation_vs_mc.png", {})
+            files["png"] = pj.draw([job])[0]
     info["total_s"] = time.perf_counter() - t_start
     return StudyResult(name="perturbation_vs_mc", result={"perturbation": pert, "montecarlo": mc,
                                                           "comparison": comp}, outputs=outs, files=files,
