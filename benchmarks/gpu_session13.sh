@@ -10,6 +10,9 @@
 #   b: after the plot workers (uq/plotjobs.py): the 2,500-run study twice, fast math (captures and
 #      study), 10,000 captures, the 20,000-run study without and with the shared prefix, scaling;
 #      everything in one archive, $OUT/../gpu13b.tgz (a call returns a limited number of files)
+#   c: A-B-A-B on one machine: the 2,500-run study with plot workers against plots drawn inline
+#      (uq.plotjobs.MIN_CORES), whole captures of 2,500 with the scoring thread's short switch
+#      interval against Python's default 5 ms (warpnet.simulator.SWITCH_INTERVAL)
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu13}; mkdir -p "$OUT"; export OUT
@@ -46,4 +49,15 @@ case "$PART" in
      sall 0; sall 1
      timeout 300 $B -k scaling --repeats 3 --out "$OUT/scaling.json" 2>&1 | q | tail -3
      (cd "$OUT" && tar czf ../gpu13b.tgz . ) ;;
+  c) py() { python3 -c "import sys, runpy, uq.plotjobs as j, warpnet.simulator as s; $1; sys.argv = ['benchmarks', '--device', 'cuda:0'] + sys.argv[1:]; runpy.run_module('benchmarks', run_name='__main__')" "${@:2}" 2>&1 | q; }
+     for i in 1 2; do
+       echo "study, plot workers"; py "j.MIN_CORES = 6" -k saltelli_fixed --out "$OUT/sf_workers$i.json" | grep "_s\["
+       echo "study, inline plots"; py "j.MIN_CORES = 10**6" -k saltelli_fixed --out "$OUT/sf_inline$i.json" | grep "_s\["
+       rm -rf "$OUT"/saltelli_fixed_M500
+       echo "captures, switch 2e-4 s"; BENCH_SIZES=2500 py "s.SWITCH_INTERVAL = 2e-4" -k rollout_reference --repeats 1 \
+         --out "$OUT/switch_short$i.json" | grep "wall\|score"
+       echo "captures, switch 5e-3 s"; BENCH_SIZES=2500 py "s.SWITCH_INTERVAL = 5e-3" -k rollout_reference --repeats 1 \
+         --out "$OUT/switch_default$i.json" | grep "wall\|score"
+     done
+     (cd "$OUT" && tar czf ../gpu13c.tgz . ) ;;
 esac
