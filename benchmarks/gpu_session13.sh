@@ -12,7 +12,8 @@
 #      everything in one archive, $OUT/../gpu13b.tgz (a call returns a limited number of files)
 #   c: A-B-A-B on one machine: the 2,500-run study with plot workers against plots drawn inline
 #      (uq.plotjobs.MIN_CORES), whole captures of 2,500 with the scoring thread's short switch
-#      interval against Python's default 5 ms (warpnet.simulator.SWITCH_INTERVAL)
+#      interval against Python's default 5 ms (warpnet.simulator.SWITCH_INTERVAL of commit 9efc3bd;
+#      inconclusive, removed after: NOTES item 35)
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu13}; mkdir -p "$OUT"; export OUT

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -39,7 +38,6 @@ from .results import Results
 __all__ = ["Simulator", "Batch", "default_device", "TARGET_SPACE"]
 
 TARGET_SPACE = ParameterSpace(TARGET_NAMES)
-SWITCH_INTERVAL = 2e-4  # s: the interpreter's switch interval while a GPU run scores on a thread
 
 wp.config.log_level = wp.LOG_WARNING  # no init banner or per-module load lines
 _init_lock = threading.Lock()
@@ -410,13 +408,8 @@ class Simulator:
         bar_lock = threading.Lock()
 
         timing = {"step_s": 0.0, "score_s": 0.0, "steps": 0}
-        # on a GPU the host scores the worlds that have finished while the device steps the others;
-        # the scoring thread holds the interpreter lock for up to the switch interval (5 ms by default)
-        # when the thread driving the device wakes from a launch, so the interval is shortened meanwhile
+        # on a GPU the host scores the worlds that have finished while the device steps the others
         scorer = ThreadPoolExecutor(max_workers=1) if self.device != "cpu" else None
-        switch = sys.getswitchinterval()
-        if scorer is not None:
-            sys.setswitchinterval(min(switch, SWITCH_INTERVAL))
 
         def lane(k):
             t0 = time.perf_counter()
@@ -464,7 +457,6 @@ class Simulator:
         finally:
             if scorer is not None:
                 scorer.shutdown(wait=True, cancel_futures=True)
-                sys.setswitchinterval(switch)
         if bar is not None:
             bar.close()
         res = Results.concatenate(parts)
