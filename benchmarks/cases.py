@@ -7,6 +7,7 @@ import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -372,6 +373,54 @@ def prefix_bounds(rec, device, repeats, quick):
         b.advance(min(every, p.steps - b.steps))
         vmax = max(vmax, float(np.linalg.norm(b.state()[1][0], axis=1).max()))
     rec.add("fastest_node_sampled", vmax, "m/s", samples=-(-p.steps // every), **cfg)
+
+
+@benchmark("plot_workers", devices=("cpu",))
+def plot_workers(rec, device, repeats, quick):
+    """A Sobol study's four plots (3 inputs, 3 outputs, 2,500 rows of synthetic outputs) drawn in this
+    process against drawn by uq.plotjobs workers (started 8 s before, as a study starts them before its
+    evaluation), and what a worker saves by skipping the interpreter's shutdown (host only)."""
+    import tempfile
+
+    import uq
+    from uq.plotjobs import PlotJobs
+
+    d = uq.SaltelliDesign(["X_D", "Y_D", "Z_D"], 500, seed=0)
+    rng = np.random.default_rng(0)
+    res = uq.analyze_sobol(d, {k: rng.random(len(d.X)) for k in ("cqi", "fuel", "log1p_cqi")}, n_boot=200,
+                           seed=0)
+    workers = min(4, os.cpu_count() or 1)
+    with tempfile.TemporaryDirectory() as tmp:
+        def jobs(tag):
+            return [("plot_sobol", (res,), Path(tmp) / f"{tag}_s.png", {})] + [
+                ("plot_scatter", (d.X_sub, d.names, res.data), Path(tmp) / f"{tag}_{k}.png", {"output": k})
+                for k in res.data]
+
+        PlotJobs(0).draw(jobs("warm"))  # matplotlib imported, fonts loaded
+        inline, pooled = [], []
+        for r in range(repeats):
+            t0 = time.perf_counter()
+            PlotJobs(0).draw(jobs(f"i{r}"))
+            inline.append(time.perf_counter() - t0)
+            pj = PlotJobs(workers)
+            time.sleep(2 if quick else 8)
+            t0 = time.perf_counter()
+            pj.draw(jobs(f"w{r}"))
+            pooled.append(time.perf_counter() - t0)
+    cfg = {"plots": 4, "rows": len(d.X_sub), "repeats": repeats, "cores": os.cpu_count()}
+    rec.add("inline_draw_s", float(np.median(inline)), "s", all=inline, **cfg)
+    rec.add("workers_draw_s", float(np.median(pooled)), "s", all=pooled, workers=workers, **cfg)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
+    walls = {}
+    for key, code in (("exit", "import uq.plots"), ("os_exit", "import uq.plots, os; os._exit(0)")):
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], check=True, env=env)
+            ts.append(time.perf_counter() - t0)
+        walls[key] = float(np.median(ts))
+    rec.add("worker_shutdown_saved_s", walls["exit"] - walls["os_exit"], "s",
+            note="a process importing uq.plots: normal exit against os._exit", **walls)
 
 
 @benchmark("kernel_parity", devices=("cuda",))

@@ -1,8 +1,8 @@
 """Instructions of the fused kernel's step loop by source line (SASS for sm_90; no GPU needed).
 
-``python -m benchmarks.sass_report [--npt 1] [--all]`` compiles the fused kernel of the reference net
-to PTX with line info (Warp's ahead-of-time compiler), assembles it with ``ptxas -lineinfo`` and
-disassembles it with ``nvdisasm -gi``; each instruction is attributed to the line of
+``python -m benchmarks.sass_report [--npt 1] [--all] [--min-blocks 2]`` compiles the fused kernel of
+the reference net to PTX with line info (Warp's ahead-of-time compiler), assembles it with ``ptxas
+-lineinfo`` and disassembles it with ``nvdisasm -gi``; each instruction is attributed to the line of
 ``kernels/fused.py`` it was inlined into. Prints, per line of the step loop, the instruction count
 and the most frequent opcodes, then the loop's total: a static count (each instruction once), which
 says where the code is, not how often it runs. Needs ``ptxas`` and ``nvdisasm`` (CUDA toolkit, or
@@ -38,11 +38,13 @@ def _nvdisasm() -> str | None:
     return None
 
 
-def report(npt: int, work: Path, every_line: bool = False) -> None:
+def report(npt: int, work: Path, every_line: bool = False, min_blocks: int = 0) -> None:
     import warp as wp
 
     wp.config.lineinfo = True
     ptx = _ptx(npt, work).read_bytes().replace(b"\0", b"").decode()
+    if min_blocks:  # the launch bounds' blocks per SM (the kernel's own: 1)
+        ptx = re.sub(r"\.minnctapersm \d+", f".minnctapersm {min_blocks}", ptx)
     text = _assemble(ptx, work, "-lineinfo")
     print(" ".join(re.findall(r"Used \d+ registers|\d+ bytes stack frame", text)))
     sass = subprocess.run([_nvdisasm(), "-gi", "-c", str(work / "k.cubin")], capture_output=True,
@@ -83,12 +85,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.sass_report", description=__doc__)
     p.add_argument("--npt", type=int, default=1, help="nodes per thread")
     p.add_argument("--all", action="store_true", help="every line of the kernel, not only the step loop")
+    p.add_argument("--min-blocks", type=int, default=0,
+                   help="blocks per SM for the launch bounds (ptxas then limits the registers)")
     a = p.parse_args(argv)
     if shutil.which("ptxas") is None or _nvdisasm() is None:
         print("ptxas or nvdisasm not found (CUDA toolkit; pip install nvidia-cuda-nvdisasm)", file=sys.stderr)
         return 2
     with tempfile.TemporaryDirectory() as tmp:
-        report(a.npt, Path(tmp), a.all)
+        report(a.npt, Path(tmp), a.all, a.min_blocks)
     return 0
 
 

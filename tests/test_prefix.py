@@ -248,3 +248,18 @@ def test_start_and_load_rows_check_their_step():
         sim.shared_prefix().start(b)
     with pytest.raises(ValueError, match="2 worlds at step 2 into 2 rows at step 0"):
         sim.batch(scen).load_rows(b, np.array([0, 1]))
+
+
+def test_load_rows_consecutive_and_scattered():
+    # consecutive rows are copied on the device, others through the host: the same rows either way
+    sim = warpnet.Simulator(warpnet.small().replace(mission={"t_on": 1.0}), device="cpu")
+    scen = random_scenarios(3, seed=6)
+    src = sim.batch(scen[:2])
+    src.advance(20)
+    for rows in ([1, 2], [2, 0]):
+        dst = sim.batch(scen)
+        dst.advance(20)
+        dst.load_rows(src, np.array(rows))
+        np.testing.assert_array_equal(dst.state()[0][rows], src.state()[0])
+        np.testing.assert_array_equal(dst.world()["quat"][rows], src.world()["quat"])
+        np.testing.assert_array_equal(dst.wd.target_pos.numpy()[rows], src.wd.target_pos.numpy())

@@ -102,4 +102,4 @@ def _serve() -> None:
     for job in pickle.load(sys.stdin.buffer):
         _call(job)
     sys.stderr.flush()
-    os._exit(0)  # the PNGs are closed; the interpreter's shutdown (about 0.6 s with warp loaded) is skipped
+    os._exit(0)  # the PNGs are closed: skip the shutdown (`python -m benchmarks -k plot_workers` times it)

@@ -153,6 +153,8 @@ def run_sobol_study(name: str, evaluator, design: SaltelliDesign, *, out: str | 
         _prepare(out, ["design.npz", "sobol.json"], resume)
     cfg = {"study": name, **dict(config or {})}
     meta = {"study": name, "design": design.config(), "config": cfg}
+    # the Sobol chart and a scatter per output; the outputs are known only after the evaluation: two
+    # and the transforms' assumed
     with _plot_jobs(plots, out, 1 + 2 + len(transforms or {})) as pj:
         outs, files, info = _run_rows(evaluator, design.X, out, "", meta, chunk_size, resume, progress,
                                       {"X_sub": design.X_sub})

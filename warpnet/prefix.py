@@ -83,11 +83,8 @@ class SharedPrefix:
     def clear_of(self, P: np.ndarray) -> np.ndarray:
         """(n,) bool: whether a target with CoM at P ((n, 3), m) can act on no node before thrust-on:
         its bounding sphere misses the swept box and its t_open plane stays below the MU centroid."""
-        P = np.asarray(P, dtype=np.float64)
-        ok = self.zc_min > P[:, 2] + self.open_offset + MARGIN
-        if self.contact_on:
-            ok &= _box_gap(P, self.lo, self.hi) > self.bound_radius + MARGIN
-        return ok
+        return _clear(P, self.lo[None], self.hi[None], np.array([self.zc_min]), None, self.bound_radius,
+                      self.contact_on, self.open_offset, 0.0)[:, 0]
 
     def start(self, batch, stepped: np.ndarray | None = None) -> None:
         """Put a fresh batch (every world at step 0) at the end of the prefix. The worlds ``stepped``
@@ -139,12 +136,8 @@ class Trunk:
     def depth(self, P: np.ndarray) -> np.ndarray:
         """(n,) int: how many stretches targets with CoM at P ((n, 3), m) leave alone: a world with
         depth d > 0 joins its batch at steps[d - 1]; d = 0: at thrust-on."""
-        P = np.asarray(P, dtype=np.float64)
-        z = P[:, 2:3]
-        clear = (self.zc_min > z + self.open_offset + MARGIN) & (self.zt_min > z - self.close_offset + MARGIN)
-        if self.contact_on:
-            gap = _box_gap(P[:, None, :], self.lo[None], self.hi[None])
-            clear &= gap > self.bound_radius + MARGIN
+        clear = _clear(P, self.lo, self.hi, self.zc_min, self.zt_min, self.bound_radius, self.contact_on,
+                       self.open_offset, self.close_offset)
         return np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
 
     def admit(self, batch, lo: int, hi: int, d: int) -> None:
@@ -169,9 +162,20 @@ class Trunk:
         batch.active = hi
 
 
-def _box_gap(P, lo, hi):
-    """Distance from points P to the box [lo, hi] (0 inside), over the last axis."""
-    return np.linalg.norm(np.maximum(np.maximum(lo - P, P - hi), 0.0), axis=-1)
+def _clear(P, lo, hi, zc_min, zt_min, bound_radius, contact_on, open_offset, close_offset) -> np.ndarray:
+    """(n, J) bool: whether targets with CoM at P ((n, 3), m) leave each of J stretches of the shared
+    world alone: their bounding sphere misses its box [lo, hi] ((J, 3)), their t_open plane stays below
+    its least MU centroid height zc_min and their t_close plane below zt_min ((J,); None: no t_close
+    plane, as before thrust-on)."""
+    P = np.asarray(P, dtype=np.float64)
+    z = P[:, 2:3]
+    clear = zc_min[None] > z + open_offset + MARGIN
+    if zt_min is not None:
+        clear &= zt_min[None] > z - close_offset + MARGIN
+    if contact_on:
+        out = np.maximum(np.maximum(lo[None] - P[:, None], P[:, None] - hi[None]), 0.0)  # (n, J, 3)
+        clear &= np.linalg.norm(out, axis=-1) > bound_radius + MARGIN
+    return clear
 
 
 def _put(batch, lo: int, hi: int, x, v, xc, mu_rec, snap) -> None:
@@ -234,9 +238,10 @@ class _Shared:
 
     def healthy(self, phase: int) -> bool:
         """The shared world is in ``phase``, recorded no event and was never flagged diverged."""
-        w = self.b.world()
-        return (not w["bad"][0] and not w["status"][0] & _types.STATUS_DIVERGED and w["phase"][0] == phase
-                and w["open_step"][0] < 0 and w["close_step"][0] < 0)
+        wd = self.b.wd
+        bad, status, ph, op, cl = (int(getattr(wd, k).numpy()[0]) for k in
+                                   ("bad", "status", "phase", "open_step", "close_step"))
+        return not bad and not status & _types.STATUS_DIVERGED and ph == phase and op < 0 and cl < 0
 
     def state(self):
         x, v = self.b.state()

@@ -21,6 +21,7 @@ SCALARS = ("cqi", "V_n", "S_n", "q_n", "fuel", "t_open", "t_close", "t_end", "lo
 
 
 INTS = ("locked_pairs", "success", "status", "steps")
+ARRAYS = ("inputs", *SCALARS, "mu_positions", "snapshots", "final_positions")  # per-world, leading axis n
 
 
 def status_names(status: int) -> str:
@@ -134,8 +135,7 @@ class Results:
 
     def take(self, idx) -> Results:
         """The results of scenarios ``idx`` (an index array), in that order."""
-        kw = {k: None if getattr(self, k) is None else getattr(self, k)[idx]
-              for k in ("inputs", *SCALARS, "mu_positions", "snapshots", "final_positions")}
+        kw = {k: None if getattr(self, k) is None else getattr(self, k)[idx] for k in ARRAYS}
         return Results(**kw, mu_times=self.mu_times, snapshot_times=self.snapshot_times, meta=dict(self.meta))
 
     @staticmethod
@@ -148,5 +148,5 @@ class Results:
             vals = [getattr(p, name) for p in parts]
             return None if vals[0] is None else np.concatenate(vals, axis=0)
 
-        kw = {k: cat(k) for k in ("inputs", *SCALARS, "mu_positions", "snapshots", "final_positions")}
+        kw = {k: cat(k) for k in ARRAYS}
         return Results(**kw, mu_times=parts[0].mu_times, snapshot_times=parts[0].snapshot_times)

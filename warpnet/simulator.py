@@ -591,16 +591,23 @@ class Batch:
 
     def load_rows(self, src: Batch, rows: np.ndarray) -> None:
         """Overwrite worlds ``rows`` of this batch (at the same step as ``src``) with every world of
-        ``src``: their state (with its Kahan compensations) and all per-world data."""
+        ``src``: their state (with its Kahan compensations) and all per-world data. Consecutive rows
+        (a batch ordered by join step has them) are copied on the device; others through the host."""
+        rows = np.asarray(rows)
         if src.steps != self.steps or len(rows) != src.n:
             raise ValueError(f"load_rows: {src.n} worlds at step {src.steps} into {len(rows)} rows at step "
                              f"{self.steps}")
         pairs = [(getattr(self.a, k), getattr(src.a, k)) for k in ("x", "v", "xc")]
         pairs += [(getattr(self.wd, k), getattr(src.wd, k)) for k in _types.WorldData.vars]
+        lo = int(rows[0]) if len(rows) else 0
+        consecutive = np.array_equal(rows, np.arange(lo, lo + len(rows)))
         for dst, s in pairs:
-            d = dst.numpy().copy()
-            d[rows] = s.numpy()
-            dst.assign(d)
+            if consecutive:
+                wp.copy(dst[lo:lo + len(rows)], s)
+            else:
+                d = dst.numpy().copy()
+                d[rows] = s.numpy()
+                dst.assign(d)
 
     def world(self) -> dict[str, np.ndarray]:
         """Per-world phase machine and target attitude as NumPy arrays."""
