@@ -556,3 +556,61 @@ def scaling(rec, device, repeats, quick):
     fig.savefig(path, dpi=120)
     plt.close(fig)
     rec.add("plot", path, "")
+
+
+@benchmark("launch_parts", devices=("cuda",))
+def launch_parts(rec, device, repeats, quick):
+    """Where a fused launch's time goes at 2,500 worlds (from the thrust-on state of the shared prefix):
+    the attitude-ahead kernel alone, the fused kernel alone, both, and the host loop of a run
+    (``advance`` then a read of the phases); and the shared prefix and trunk, each timed apart."""
+    import warp as wp
+
+    from kernels import fused as _fused
+    from kernels.types import world_block
+
+    sim = _sim(device)
+    sim.warmup()
+    n = batch_sizes([256] if quick else [2500])[0]
+    K = sim.cfg.integrator.steps_per_launch
+    t0 = time.perf_counter()
+    prefix = sim.shared_prefix()
+    wp.synchronize_device(sim.device)
+    t_prefix = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim.shared_trunk(_controls_mean())
+    wp.synchronize_device(sim.device)
+    t_trunk = time.perf_counter() - t0
+    scen = np.hstack([_targets(n), np.tile(_controls_mean(), (n, 1))])
+    b = sim.batch(scen)
+    prefix.start(b)
+    b.advance(K)  # first launches (attitude buffers, module load)
+    nn = sim.model.n_nodes
+    reps = max(3, repeats)
+
+    def timed(fn):
+        wp.synchronize_device(sim.device)
+        t = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        wp.synchronize_device(sim.device)
+        return (time.perf_counter() - t) / reps
+
+    def att():
+        wp.launch(_fused.attitude_ahead, dim=n, inputs=[b.m, b.wd, b._att, K], device=b.device,
+                  block_dim=world_block(b.device))
+
+    def fused():
+        kernel = _fused.fused_kernel(nn, b._npt, sim.cfg.integrator.fast_math)
+        wp.launch_tiled(kernel, dim=[n], inputs=[b.m, b.wd, b.a, b._att, K],
+                        block_dim=_fused.block_dim(nn, b._npt), device=b.device)
+
+    def loop():
+        b.advance(K)
+        b.frozen()
+
+    cfg = {"n": n, "device": sim.device, "steps_per_launch": K}
+    rec.add("prefix_s", t_prefix, "s", **cfg)
+    rec.add("trunk_s", t_trunk, "s", **cfg)
+    rec.add(f"attitude_ahead_ms[n={n}]", 1e3 * timed(att), "ms", **cfg)
+    rec.add(f"fused_ms[n={n}]", 1e3 * timed(fused), "ms", **cfg)
+    rec.add(f"advance_and_read_ms[n={n}]", 1e3 * timed(loop), "ms", **cfg)

@@ -8,7 +8,6 @@ A locked pair also gets a tension-only link whose natural length is its separati
 
 import warp as wp
 
-from .threads import link_force
 from .types import CLOSING_WINCH, N_ANCHORS, ModelData, WorldData
 
 
@@ -17,19 +16,28 @@ def segment_law(m: ModelData, s: int, rest: float, locked: int, lock_rest: float
                 xj: wp.vec3, vj: wp.vec3):
     """Force on the anchor at xi from segment s (natural length ``rest``, lock state ``locked`` with
     lock link length ``lock_rest``) whose other end is at xj: closing line + lock link."""
+    dx = xj - xi
+    return segment_law_d(m, s, rest, locked, lock_rest, dx, wp.length(dx), vj - vi)
+
+
+@wp.func
+def segment_law_d(m: ModelData, s: int, rest: float, locked: int, lock_rest: float, dx: wp.vec3, d: float,
+                  dv: wp.vec3):
+    """``segment_law`` from the separation dx = xj - xi, its length d and dv = vj - vi. The closing line
+    and the lock link share the direction e = dx / d and the separation rate (one square root and one
+    division for both, the ones ``link_force`` would take); the winch's tension T is capped on the
+    scalar, e min(T, stall tension) (the same force as capping the vector's length, rounded once)."""
     f = wp.vec3(0.0)
-    if m.closing_law == CLOSING_WINCH:
-        f = link_force(xi, vi, xj, vj, rest, m.k_seg, m.seg_c[s])
-        t = wp.length(f)
-        if t > m.max_tension:
-            f = f * (m.max_tension / t)
-    elif locked == 0:
-        dx = xj - xi
-        d = wp.length(dx)
-        if d > 1.0e-9:
+    if d > 1.0e-9:
+        e = dx * (1.0 / d)
+        ddot = wp.dot(dv, e)
+        if m.closing_law == CLOSING_WINCH:
+            if d > rest:
+                f = e * wp.min(wp.max(0.0, m.k_seg * (d - rest) + m.seg_c[s] * ddot), m.max_tension)
+        elif locked == 0:
             f = dx * (m.pull_force / d)
-    if locked != 0:
-        f = f + link_force(xi, vi, xj, vj, lock_rest, m.k_lock, m.lock_c[s])
+        if locked != 0 and d > lock_rest:
+            f = f + e * wp.max(0.0, m.k_lock * (d - lock_rest) + m.lock_c[s] * ddot)
     return f
 
 

@@ -34,7 +34,7 @@ machine, closing ring, target attitude) runs on one thread per world. Here:
   diverged as on the reference path.
 
 The physics is the same functions as ``integrate`` and ``triggers`` (``tether_force``,
-``thrust_force``, ``near_target``, ``contact_term``, ``link_force``, ``segment_law``,
+``thrust_force``, ``near_target``, ``contact_term``, ``link_force``, ``segment_law_d``,
 ``segment_update``, ``phase_logic``, ``euler_scaled``, ``rotation_step``) in the same order, so
 every world that does not diverge agrees with the reference kernels bit for bit (tests/test_fused.py
 on the CPU; ``python -m benchmarks -k kernel_parity`` on a GPU). With ``integrator.fast_math`` the
@@ -47,7 +47,7 @@ import functools
 
 import warp as wp
 
-from .closing import segment_law, segment_update
+from .closing import segment_law_d, segment_update
 from .integrate import contact_term, euler_scaled, near_target, tether_force
 from .target import pose_f32, rotation_step
 from .threads import link_force
@@ -62,6 +62,7 @@ from .types import (
     ModelData,
     State,
     WorldData,
+    world_block,
 )
 
 vec6 = wp.types.vector(length=6, dtype=float)
@@ -276,12 +277,13 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                 if lane < N_ANCHORS and phase == PHASE_CLOSING:
                     pa = tile[b, sa]
                     pb = tile[b, sb]
-                    dn = wp.length(_x(pb) - _x(pa))
+                    dx = _x(pb) - _x(pa)
+                    dn = wp.length(dx)
                     if event == EVENT_CLOSE:
                         r0n = dn
                     elapsed = float(step - close_step) * m.dt
                     rn, lkn, lrn = segment_update(m, r0n, lkn, lrn, elapsed, dn)
-                    fs = segment_law(m, lane, rn, lkn, lrn, _x(pa), _v(pa), _x(pb), _v(pb))
+                    fs = segment_law_d(m, lane, rn, lkn, lrn, dx, dn, _v(pb) - _v(pa))
                     fo[0] = fs[0]
                     fo[1] = fs[1]
                     fo[2] = fs[2]
@@ -442,10 +444,13 @@ def launch_spans(step: int, n_steps: int, per_launch: int, rec_every: int,
 
 
 def launch_fused(m, wd, s, att: Attitude, nworld: int, n_nodes: int, n_steps: int, npt: int, device,
-                 fast_math: bool = False):
-    """n_steps (at most the attitude buffers' length) of every world: the attitude ahead, then one
-    fused launch (one block per world)."""
-    wp.launch(attitude_ahead, dim=nworld, inputs=[m, wd, att, n_steps], device=device, block_dim=1)
+                 fast_math: bool = False, pose: bool = True):
+    """n_steps (at most the attitude buffers' length) of every world: the attitude ahead (unless
+    ``pose`` is off: worlds with contact off, whose attitude nothing reads), then one fused launch (one
+    block per world)."""
+    if pose:
+        wp.launch(attitude_ahead, dim=nworld, inputs=[m, wd, att, n_steps], device=device,
+                  block_dim=world_block(device))
     kernel = fused_kernel(n_nodes, npt, fast_math)
     wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, att, n_steps], block_dim=block_dim(n_nodes, npt),
                     device=device)

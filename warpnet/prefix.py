@@ -99,8 +99,9 @@ class SharedPrefix:
         n, wd = batch.n, batch.wd
         _put(batch, 0, n, self.x, self.v, self.xc, self.mu_rec, self.snap)
         wd.step.fill_(self.steps)
-        wp.launch(_kprefix.attitude_advance, dim=n, inputs=[batch.m, wd, 0, self.steps], device=batch.device,
-                  block_dim=1)
+        if batch.pose:
+            wp.launch(_kprefix.attitude_advance, dim=n, inputs=[batch.m, wd, 0, self.steps],
+                      device=batch.device, block_dim=_types.world_block(batch.device))
         batch.steps = self.steps
         if own is not None:
             batch.load_rows(own, np.flatnonzero(stepped))
@@ -199,6 +200,7 @@ class _Shared:
         self.sim, self.dev = sim, dev
         self.b = Batch(sim, scen[None, :], rec_every, snap_steps)
         self.b.wd.target_pos.assign(np.array([[0.0, 0.0, FAR]], np.float32))
+        self.b.pose = False  # contact off: its target's attitude is never read
         self.sampled = self.b.fused or dev != "cpu"
         # exact bounds need no speed bound beyond the usual divergence test
         cap = min(cap, cfg.integrator.max_speed) if self.sampled else cfg.integrator.max_speed
@@ -220,7 +222,8 @@ class _Shared:
         if self.sampled:
             def sample():
                 wp.launch(_kprefix.swept_bounds, dim=nm.n_nodes, inputs=[b.a.x, nm.n_knots, self.lo, self.hi,
-                                                                         self.zp], device=dev, block_dim=1)
+                                                                         self.zp], device=dev,
+                          block_dim=_types.world_block(dev))
             sample()
             while b.steps < end:
                 b.advance(min(SAMPLE_EVERY, end - b.steps))

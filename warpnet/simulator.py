@@ -205,13 +205,13 @@ class Simulator:
         t0 = time.perf_counter()
         wp.load_module(_integrate, device=self.device)
         if self.cfg.integrator.shared_prefix:
-            wp.load_module(_kprefix, device=self.device, block_dim=1)
+            wp.load_module(_kprefix, device=self.device, block_dim=_types.world_block(self.device))
         if self.kernel == "fused":
             # Warp builds a module per block size: load the ones the launches use (launch_fused)
             npt = self._nodes_per_thread()
             k = _fused.fused_kernel(self.model.n_nodes, npt, self.cfg.integrator.fast_math)
             wp.load_module(k.module, device=self.device, block_dim=_fused.block_dim(self.model.n_nodes, npt))
-            wp.load_module(_fused, device=self.device, block_dim=1)
+            wp.load_module(_fused, device=self.device, block_dim=_types.world_block(self.device))
         return time.perf_counter() - t0
 
     @property
@@ -494,6 +494,9 @@ class Batch:
         self._graphs: dict = {}
         self.fused = sim.kernel == "fused"
         self._att = None  # the fused kernel's attitude-ahead buffers (allocated on first use)
+        # whether the targets' attitude is stepped: not for the shared world of warpnet.prefix (contact
+        # off, its target out of reach), whose fused launches then skip the attitude ahead
+        self.pose = True
         self._npt = sim._nodes_per_thread() if self.fused else 1
         self._prescored = np.zeros(self.n, dtype=bool)  # worlds whose hull prescore() has started
         self._hull_jobs: list = []
@@ -521,7 +524,7 @@ class Batch:
                 self._att = _fused.attitude_buffers(self.n, K, self.device)
             for lo, hi in _fused.launch_spans(self.steps, n_steps, K, self.rec_every, self._snap_steps):
                 _fused.launch_fused(self.m, self.wd, self.a, self._att, self.active, nn, hi - lo, self._npt,
-                                    self.device, self.sim.cfg.integrator.fast_math)
+                                    self.device, self.sim.cfg.integrator.fast_math, self.pose)
         elif self.device == "cpu":
             _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.active, n_steps, self.device)
             if n_steps % 2:
@@ -533,9 +536,10 @@ class Batch:
             for _ in range(n_steps % K):
                 _integrate.launch_step(self.m, self.wd, self.a, self.b, self.active, nn, self.device)
                 self.a, self.b = self.b, self.a
-        if self.active < self.n:  # the rows waiting to join: their target attitude keeps in step
+        if self.active < self.n and self.pose:  # the rows waiting to join: their attitude keeps in step
             wp.launch(_kprefix.attitude_advance, dim=self.n - self.active,
-                      inputs=[self.m, self.wd, self.active, n_steps], device=self.device, block_dim=1)
+                      inputs=[self.m, self.wd, self.active, n_steps], device=self.device,
+                      block_dim=_types.world_block(self.device))
         self.steps += n_steps
 
     def _graph(self, K: int):
