@@ -173,20 +173,60 @@ def test_phases_reach_frozen():
     assert np.all(b.world()["phase"] == T.PHASE_FROZEN)
 
 
-def test_prescored_hulls_equal_hulls_at_the_end(eight):
+@pytest.mark.parametrize("scorer", ["thread", "processes"])
+def test_prescored_hulls_equal_hulls_at_the_end(eight, scorer):
     # on a GPU the host computes the hulls of finished worlds while the device steps the others
-    # (Batch.prescore); the scores must be those computed once every world is frozen
+    # (Batch.prescore), on a thread or in worker processes (warpnet.hullpool); the scores must be
+    # those computed once every world is frozen
     from concurrent.futures import ThreadPoolExecutor
+
+    from warpnet.hullpool import HullPool
 
     sim, scen, res8 = eight
     b = sim.batch(scen)
-    with ThreadPoolExecutor(1) as ex:
+    ex = ThreadPoolExecutor(1) if scorer == "thread" else HullPool(2)
+    pool = ex if scorer == "processes" else None
+    try:
         while True:  # as Simulator._run_chunk does
             b.advance(sim.cfg.integrator.steps_per_launch)
             if b.done():
                 break
             b.prescore(ex)
-        res = b.results(keep_final=True)
+        res = b.results(keep_final=True, pool=pool)
+    finally:
+        ex.shutdown() if scorer == "thread" else ex.close()
     assert 0 < b._prescored.sum() < len(scen) and b._hull_jobs
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(res, f), getattr(res8, f), err_msg=f)
+
+
+def test_hull_pool_matches_hulls_and_survives_a_dead_worker():
+    from warpnet.hullpool import HullPool
+    from warpnet.qoi import hulls
+
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(40, 60, 3)) * [3.0, 2.0, 1.0]
+    vol, area = hulls(pts, 1)
+    pool = HullPool(2)
+    try:
+        assert len(pool) == 2
+        jobs = pool.map(pts)
+        assert len(jobs) == 2
+        for rows, job in jobs:  # the same function on the same points: the same bits
+            v, a = job.result(timeout=60)
+            np.testing.assert_array_equal(v, vol[rows])
+            np.testing.assert_array_equal(a, area[rows])
+        pool._workers[0].proc.kill()
+        pool._workers[0].proc.wait()
+        job = pool.submit(pts[:3])  # goes to the live worker, or fails (results() then computes here)
+        try:
+            np.testing.assert_array_equal(job.result(timeout=60)[0], vol[:3])
+        except RuntimeError:
+            pass
+        pool._workers[1].proc.kill()
+        pool._workers[1].proc.wait()
+        with pytest.raises(RuntimeError):
+            for _ in range(3):  # once the readers have seen both deaths, every job fails
+                pool.submit(pts[:3]).result(timeout=60)
+    finally:
+        pool.close()

@@ -27,6 +27,7 @@ from kernels import integrate as _integrate
 from kernels import prefix as _kprefix
 from kernels import types as _types
 
+from . import hullpool as _hullpool
 from . import prefix as _prefix
 from .config import SimConfig, reference
 from .controllers import CONTROL_SPACE, Controller, thrust_vectors
@@ -201,8 +202,10 @@ class Simulator:
         return np.concatenate([targets, controls], axis=1)
 
     def warmup(self) -> float:
-        """Compile (or load from Warp's cache) the kernels for this device; returns seconds."""
+        """Compile (or load from Warp's cache) the kernels for this device and, on a GPU host with cores
+        to spare, start the hull workers (``hull_pool``); returns seconds."""
         t0 = time.perf_counter()
+        self.hull_pool()
         wp.load_module(_integrate, device=self.device)
         if self.cfg.integrator.shared_prefix:
             wp.load_module(_kprefix, device=self.device, block_dim=_types.world_block(self.device))
@@ -213,6 +216,12 @@ class Simulator:
             wp.load_module(k.module, device=self.device, block_dim=_fused.block_dim(self.model.n_nodes, npt))
             wp.load_module(_fused, device=self.device, block_dim=_types.world_block(self.device))
         return time.perf_counter() - t0
+
+    def hull_pool(self) -> _hullpool.HullPool | None:
+        """The worker processes that compute the hulls of finished worlds while a GPU steps the others
+        (``warpnet.hullpool.shared``: one set per process, started on first use); None on the CPU or
+        where the host has fewer than ``hullpool.MIN_CORES`` cores (one host thread computes them)."""
+        return _hullpool.shared() if self.device != "cpu" else None
 
     @property
     def kernel(self) -> str:
@@ -409,7 +418,8 @@ class Simulator:
 
         timing = {"step_s": 0.0, "score_s": 0.0, "steps": 0}
         # on a GPU the host scores the worlds that have finished while the device steps the others
-        scorer = ThreadPoolExecutor(max_workers=1) if self.device != "cpu" else None
+        pool = self.hull_pool()
+        scorer = ThreadPoolExecutor(max_workers=1) if self.device != "cpu" and pool is None else None
 
         def lane(k):
             t0 = time.perf_counter()
@@ -435,13 +445,13 @@ class Simulator:
                 frozen = b.frozen()  # one read of the phases per launch, for both uses
                 if frozen.all():
                     break
-                if scorer is not None:
-                    b.prescore(scorer, frozen)
+                if scorer is not None or pool is not None:
+                    b.prescore(pool or scorer, frozen)
             t1 = time.perf_counter()
             if bar is not None:
                 with bar_lock:
                     bar.update(max(0, max_steps - b.steps))
-            r = b.results(keep_final).take(np.argsort(order))
+            r = b.results(keep_final, pool).take(np.argsort(order))
             with bar_lock:
                 timing["step_s"] = max(timing["step_s"], t1 - t0)
                 timing["score_s"] = max(timing["score_s"], time.perf_counter() - t1)
@@ -564,16 +574,22 @@ class Batch:
 
     def prescore(self, executor, frozen: np.ndarray | None = None) -> None:
         """Start the convex hulls of the worlds frozen since the last call (their state is final) on
-        ``executor``, in groups of at least a tenth of the batch (each group copies the positions back);
-        ``results()`` then waits for them instead of computing them. ``frozen``: ``frozen()`` if the
-        caller has just read it."""
-        new = (self.frozen() if frozen is None else frozen) & ~self._prescored
-        if new.sum() < max(1, self.n // 10):
+        ``executor`` (an Executor, or a ``HullPool``: one job per worker), in groups of at least a
+        tenth of the batch or, towards the end, as many as are still running (so that few hulls are
+        left for after the last step); each group copies its worlds' positions back. ``results()``
+        then waits for them instead of computing them. ``frozen``: ``frozen()`` if just read."""
+        frozen = self.frozen() if frozen is None else frozen
+        new = frozen & ~self._prescored
+        if new.sum() < max(1, min(self.n // 10, int((~frozen).sum()))):
             return
         idx = np.flatnonzero(new)
-        knots = self.a.x.numpy()[idx, : self.sim.model.n_knots].astype(np.float64)
+        rows = wp.indexedarray(self.a.x, [wp.array(idx.astype(np.int32), dtype=int, device=self.device)])
+        knots = rows.numpy()[:, : self.sim.model.n_knots].astype(np.float64)
         self._prescored[idx] = True
-        self._hull_jobs.append((idx, executor.submit(hulls, knots, 1)))
+        if isinstance(executor, _hullpool.HullPool):
+            self._hull_jobs += [(idx[sl], job) for sl, job in executor.map(knots)]
+        else:
+            self._hull_jobs.append((idx, executor.submit(hulls, knots, 1)))
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Latest node positions and velocities, (n, n_nodes, 3) float32 (copies: on the CPU Warp's
@@ -620,8 +636,9 @@ class Batch:
             "step", "phase", "status", "open_step", "close_step", "end_step", "bad", "quat", "omega",
             "seg_rest0", "seg_rest", "locked", "lock_rest")}
 
-    def results(self, keep_final: bool = False) -> Results:
-        """Score the worlds as they stand (call once every world is frozen)."""
+    def results(self, keep_final: bool = False, pool: _hullpool.HullPool | None = None) -> Results:
+        """Score the worlds as they stand (call once every world is frozen); ``pool``: hull workers for
+        the hulls not computed yet (``prescore``)."""
         sim, wd = self.sim, self.wd
         cfg, nm = sim.cfg, sim.model
         dt = cfg.integrator.dt
@@ -640,10 +657,18 @@ class Batch:
         x = self.a.x.numpy().astype(np.float64)
         knots = x[:, : nm.n_knots]
         vol, area = np.full(self.n, np.nan), np.full(self.n, np.nan)
-        for idx, job in self._hull_jobs:  # prescore(): the hulls of worlds that finished early
-            vol[idx], area[idx] = job.result()
         rest = ~self._prescored
-        vol[rest], area[rest] = hulls(np.where(ok[rest, None, None], knots[rest], np.nan))
+        pts = np.where(ok[rest, None, None], knots[rest], np.nan)
+        jobs = list(self._hull_jobs)  # prescore(): the hulls of worlds that finished early
+        if pool is not None and rest.sum() >= 8:
+            jobs += [(np.flatnonzero(rest)[sl], job) for sl, job in pool.map(pts)]
+        else:
+            vol[rest], area[rest] = hulls(pts)
+        for idx, job in jobs:
+            try:
+                vol[idx], area[idx] = job.result()
+            except Exception:  # a hull worker failed (warpnet.hullpool): its hulls are computed here
+                vol[idx], area[idx] = hulls(knots[idx])
         vol[~ok] = area[~ok] = np.nan
         w = nm.knot_mass / nm.knot_mass.sum()
         com = np.einsum("k,nkd->nd", w, knots)
