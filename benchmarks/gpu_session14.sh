@@ -10,6 +10,10 @@
 #   c: hull workers (warpnet/hullpool.py) against one hull thread (WARPNET_HULL_WORKERS=0), A-B-A-B
 #      on whole captures of 2,500; the 2,500-run study twice; one archive, $OUT/../gpu14c.tgz
 #   d: parity, packed-net stepping at 10,000 worlds, the 20,000-run study; $OUT/../gpu14d.tgz
+#   e: after the prefix checkpoints (worlds the target reaches before thrust-on leave the shared
+#      world at the end of the last stretch before): parity, whole captures of 2,500 (this tree,
+#      session 13's, this tree), the 2,500-run study twice, the PPO batch, the 20,000-run study;
+#      $OUT/../gpu14e.tgz
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu14}; mkdir -p "$OUT"; export OUT
@@ -46,5 +50,12 @@ case "$PART" in
      BENCH_SIZES=10000 timeout 120 $B -k steps_reference --out "$OUT/steps.json" 2>&1 | q | grep knot
      timeout 300 $B -k saltelli_all --out "$OUT/saltelli_all.json" 2>&1 | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000
      (cd "$OUT" && tar czf ../gpu14d.tgz . ) ;;
+  e) timeout 200 $B -k kernel_parity --out "$OUT/parity.json" 2>&1 | q | grep "differing\|diverged"
+     rollout new; rollout s13 .devs13; rollout new_b
+     for i in 1 2; do timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_$i.json" 2>&1 | q | grep "_s\["
+       rm -rf "$OUT"/saltelli_fixed_M500; done
+     timeout 100 $B -k ppo_batch --out "$OUT/ppo_batch.json" 2>&1 | q | grep "wall\|diverged"
+     timeout 300 $B -k saltelli_all --out "$OUT/saltelli_all.json" 2>&1 | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000
+     (cd "$OUT" && tar czf ../gpu14e.tgz . ) ;;
   p) timeout 300 $B -k launch_parts --repeats 5 --out "$OUT/launch_parts.json" 2>&1 | q | tail -8 ;;
 esac

@@ -87,9 +87,10 @@ def _v(p: vec6):
 
 @wp.struct
 class Attitude:
-    """The target attitude of the next launch, computed ahead by ``attitude_ahead`` (leading axis
-    nworld, then the launch's steps 0..K): the pose rows the node update reads (rotation rows 0-1;
-    rotation row 2 + spin) and the float64 state (q, w) at each step."""
+    """The target attitude of the next launch, computed ahead by ``attitude_ahead`` (leading axis the
+    launch's steps 0..K, world last, so that a warp of worlds stores each step's rows at consecutive
+    addresses): the pose rows the node update reads (rotation rows 0-1; rotation row 2 + spin) and the
+    float64 state (q, w) at each step."""
 
     pose: wp.array3d(dtype=vec6)
     quat: wp.array2d(dtype=wp.quatd)
@@ -107,10 +108,10 @@ def attitude_ahead(m: ModelData, wd: WorldData, att: Attitude, n_steps: int):
     om = wd.omega[w]
     for k in range(n_steps + 1):
         rot, spin = pose_f32(q, om)
-        att.pose[w, k, 0] = vec6(rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2])
-        att.pose[w, k, 1] = vec6(rot[2, 0], rot[2, 1], rot[2, 2], spin[0], spin[1], spin[2])
-        att.quat[w, k] = q
-        att.omega[w, k] = om
+        att.pose[k, 0, w] = vec6(rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2])
+        att.pose[k, 1, w] = vec6(rot[2, 0], rot[2, 1], rot[2, 2], spin[0], spin[1], spin[2])
+        att.quat[k, w] = q
+        att.omega[k, w] = om
         if k < n_steps:
             q, om = rotation_step(q, om, m.euler_coef, m.dt64)
 
@@ -248,7 +249,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                 # the target pose of steps k .. k + POSE_CHUNK - 1 (one read of global memory per row)
                 pv = vec6()
                 if t < prows:
-                    pv = att.pose[w, wp.min(k + t / 2, n_steps), t % 2]
+                    pv = att.pose[wp.min(k + t / 2, n_steps), t % 2, w]
                 wp.tile_scatter_masked(ptile, wp.min(t, prows - 1), pv, t < prows)
             fo = vown()
             if world:
@@ -398,8 +399,8 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
         if world and lane == 0:
             # the attitude at the step reached (wd.rot / wd.spin, the reference path's per-step
             # pose, are not maintained here)
-            wd.quat[w] = att.quat[w, step - step0]
-            wd.omega[w] = att.omega[w, step - step0]
+            wd.quat[w] = att.quat[step - step0, w]
+            wd.omega[w] = att.omega[step - step0, w]
             wd.step[w] = step
             wd.phase[w] = phase
             wd.status[w] = status
@@ -423,9 +424,9 @@ def block_dim(n_nodes: int, npt: int = 1) -> int:
 def attitude_buffers(nworld: int, n_steps: int, device) -> Attitude:
     """Room for ``n_steps`` steps of target attitude ahead (``attitude_ahead``)."""
     a = Attitude()
-    a.pose = wp.zeros((nworld, n_steps + 1, 2), dtype=vec6, device=device)
-    a.quat = wp.zeros((nworld, n_steps + 1), dtype=wp.quatd, device=device)
-    a.omega = wp.zeros((nworld, n_steps + 1), dtype=wp.vec3d, device=device)
+    a.pose = wp.zeros((n_steps + 1, 2, nworld), dtype=vec6, device=device)
+    a.quat = wp.zeros((n_steps + 1, nworld), dtype=wp.quatd, device=device)
+    a.omega = wp.zeros((n_steps + 1, nworld), dtype=wp.vec3d, device=device)
     return a
 
 

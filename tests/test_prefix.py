@@ -70,9 +70,14 @@ def test_worlds_the_target_can_reach_run_from_t0(cpu_blocks, kernel):
     scen = random_scenarios(6, seed=7)
     scen[:, 2] = [-40.0, -42.0, -44.0, -55.0, -58.0, -60.0]
     a, b, sim = _runs(cfg, scen, snapshot_times=[1.0, t_on + 0.5])
-    use = sim.shared_prefix(record_mu=True, snapshot_times=[1.0, t_on + 0.5]).eligible(scen)
+    p = sim.shared_prefix(record_mu=True, snapshot_times=[1.0, t_on + 0.5])
+    use = p.eligible(scen)
     assert use[3:].all() and not use[:3].any()
-    assert a.meta["prefix_worlds"] == 3
+    # the others leave the shared world at the end of a stretch of the prefix before their target acts
+    join = p.join_steps(scen)
+    assert (join[3:] == p.steps).all() and (0 < join[:3]).all() and (join[:3] < p.steps).all()
+    assert a.meta["prefix_worlds"] == 3 and a.meta["checkpoint_worlds"] == 3
+    assert a.meta["shared_steps"] == join.sum()
     _assert_identical(a, b)
     # the check is not vacuous: a reachable world started from the prefix misses what happened to it
     # before t_on (here its t_open, recorded before t_on on the run from t = 0)
@@ -80,6 +85,16 @@ def test_worlds_the_target_can_reach_run_from_t0(cpu_blocks, kernel):
     batch = sim.batch(scen[:3])
     sim.shared_prefix().start(batch)
     assert (batch.world()["open_step"] < 0).all()
+    # ... and so does one started from the first stretch end after its t_open
+    late = sim.batch(scen[:1])
+    p = sim.shared_prefix()
+    G = int(p.cp_steps[np.searchsorted(p.cp_steps, round(b.t_open[0] / cfg.integrator.dt) + 1)])
+    assert join[0] < G < p.steps
+    p.seat(late, G)
+    p.admit(late, 0, 1, G)
+    while not late.done():
+        late.advance(cfg.integrator.steps_per_launch)
+    assert late.results().t_open[0] != b.t_open[0]
 
 
 def test_prefix_world_faster_than_its_cap_is_stepped_again(cpu_blocks, monkeypatch):

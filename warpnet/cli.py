@@ -123,7 +123,7 @@ def cmd_run(args) -> int:
         shared = (f", {m['prefix_worlds']} from the shared free flight to t_on ({took})"
                   if m["prefix_worlds"] else "")
         if m["trunk_worlds"]:
-            past = (m["shared_steps"] / m["prefix_worlds"] - m["prefix_steps"]) * cfg.integrator.dt
+            past = m["trunk_steps"] / m["prefix_worlds"] * cfg.integrator.dt
             shared += f", {m['trunk_worlds']} of them on along the shared thrust ({past:.1f} s on average)"
         print(f"  scenarios {lo}..{lo + len(res) - 1}: {m['wall_s']:.1f} s, "
               f"success {res.success.mean():.0%}{shared}", file=sys.stderr)

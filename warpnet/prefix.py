@@ -75,6 +75,17 @@ class SharedPrefix:
     bound_radius: float  # m: a node farther than this from a target's CoM feels no contact
     contact_on: bool
     open_offset: float
+    rec_every: int = 0
+    snap_steps: np.ndarray | None = None  # (snapshots,) int
+    # the prefix cut into stretches [cp_steps[j - 1], cp_steps[j]] (cp_steps[-1] = 0) of one batch launch
+    # each: per stretch its box and least MU centroid height (inflated by reach), and the state at its end
+    cp_steps: np.ndarray | None = None  # (J,) int, the last one ``steps``
+    cp_x: np.ndarray | None = None  # (J, n_nodes, 3)
+    cp_v: np.ndarray | None = None
+    cp_xc: np.ndarray | None = None
+    cp_lo: np.ndarray | None = None  # (J, 3)
+    cp_hi: np.ndarray | None = None
+    cp_zc: np.ndarray | None = None  # (J,)
 
     def eligible(self, scen: np.ndarray) -> np.ndarray:
         """(n,) bool: the worlds of ``scen`` ((n, 18) scenarios) that may start from the prefix."""
@@ -86,25 +97,58 @@ class SharedPrefix:
         return _clear(P, self.lo[None], self.hi[None], np.array([self.zc_min]), None, self.bound_radius,
                       self.contact_on, self.open_offset, 0.0)[:, 0]
 
-    def start(self, batch, stepped: np.ndarray | None = None) -> None:
-        """Put a fresh batch (every world at step 0) at the end of the prefix. The worlds ``stepped``
-        ((n,) bool: those not ``eligible``) are stepped there from t = 0 instead, all together, so
-        that the whole batch goes on from step ``steps`` in step."""
+    def join_steps(self, scen: np.ndarray) -> np.ndarray:
+        """(n,) int: the step at which each world of ``scen`` ((n, 18)) may leave the shared world: the
+        thrust-on step ``steps`` for the ``eligible``, else the end of the last stretch before the
+        first one its target could act in (0: from t = 0)."""
+        P = SPACE.to_si(scen)[:, 0:3]
+        out = np.full(len(P), self.steps, dtype=np.int64)
+        out[~self.clear_of(P)] = 0
+        if self.cp_steps is not None and (out == 0).any():
+            late = out == 0
+            clear = _clear(P[late], self.cp_lo, self.cp_hi, self.cp_zc, None, self.bound_radius,
+                           self.contact_on, self.open_offset, 0.0)
+            d = np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
+            d = np.minimum(d, len(self.cp_steps) - 1)  # clear of each stretch but not of the whole box
+            out[late] = np.where(d > 0, self.cp_steps[np.maximum(d - 1, 0)], 0)
+        return out
+
+    def start(self, batch) -> None:
+        """Put a fresh batch (every world at step 0) at the end of the prefix: every world from it."""
+        self.seat(batch, self.steps)
+        self.admit(batch, 0, batch.n, self.steps)
+
+    def seat(self, batch, step: int) -> None:
+        """Put a fresh batch at ``step`` (0 < step <= ``steps``), no world active yet: every target's
+        attitude advanced to it; ``admit`` then loads the worlds that join there."""
         if batch.steps != 0:
             raise ValueError(f"a batch starts from the prefix only at step 0; it is at step {batch.steps}")
-        own = None
-        if stepped is not None and stepped.any():
-            own = type(batch)(batch.sim, batch.scen[stepped], batch.rec_every, batch._snap_steps)
-            own.advance(self.steps)
-        n, wd = batch.n, batch.wd
-        _put(batch, 0, n, self.x, self.v, self.xc, self.mu_rec, self.snap)
-        wd.step.fill_(self.steps)
+        wd = batch.wd
+        wd.step.fill_(step)
         if batch.pose:
-            wp.launch(_kprefix.attitude_advance, dim=n, inputs=[batch.m, wd, 0, self.steps],
+            wp.launch(_kprefix.attitude_advance, dim=batch.n, inputs=[batch.m, wd, 0, step],
                       device=batch.device, block_dim=_types.world_block(batch.device))
-        batch.steps = self.steps
-        if own is not None:
-            batch.load_rows(own, np.flatnonzero(stepped))
+        batch.steps = step
+        batch.active = 0
+
+    def admit(self, batch, lo: int, hi: int, step: int) -> None:
+        """Rows [lo, hi) of ``batch`` (waiting at their initial state, their attitude kept in step)
+        join the shared world at ``step`` (a ``join_steps`` value > 0, where the batch now is): its
+        state there and the recordings made before it."""
+        if batch.steps != step or lo != batch.active:
+            raise ValueError(f"rows {lo}:{hi} join at step {step}; the batch is at step {batch.steps} with "
+                             f"{batch.active} active rows")
+        if step == self.steps:
+            x, v, xc = self.x, self.v, self.xc
+        else:
+            j = int(np.searchsorted(self.cp_steps, step))
+            if j >= len(self.cp_steps) or self.cp_steps[j] != step:
+                raise ValueError(f"step {step} is not the end of a stretch of the prefix")
+            x, v, xc = self.cp_x[j], self.cp_v[j], self.cp_xc[j]
+        rec, snap = _before(self.mu_rec, self.rec_every, self.snap, self.snap_steps, step)
+        _put(batch, lo, hi, x, v, xc, rec, snap)
+        batch.wd.step[lo:hi].fill_(step)
+        batch.active = hi
 
 
 @dataclass
@@ -149,13 +193,7 @@ class Trunk:
         if batch.steps != G or lo != batch.active:
             raise ValueError(f"rows {lo}:{hi} join at step {G}; the batch is at step {batch.steps} with "
                              f"{batch.active} active rows")
-        rec = snap = None
-        if self.mu_rec is not None:
-            rec = self.mu_rec.copy()
-            rec[np.arange(len(rec)) * self.rec_every >= G] = np.nan
-        if self.snap is not None:
-            snap = self.snap.copy()
-            snap[self.snap_steps >= G] = np.nan
+        rec, snap = _before(self.mu_rec, self.rec_every, self.snap, self.snap_steps, G)
         _put(batch, lo, hi, self.x[d - 1], self.v[d - 1], self.xc[d - 1], rec, snap)
         wd = batch.wd
         wd.step[lo:hi].fill_(G)
@@ -177,6 +215,18 @@ def _clear(P, lo, hi, zc_min, zt_min, bound_radius, contact_on, open_offset, clo
         out = np.maximum(np.maximum(lo[None] - P[:, None], P[:, None] - hi[None]), 0.0)  # (n, J, 3)
         clear &= np.linalg.norm(out, axis=-1) > bound_radius + MARGIN
     return clear
+
+
+def _before(mu_rec, rec_every: int, snap, snap_steps, step: int):
+    """The recordings (MU frames, snapshots) of the shared world made before ``step``; NaN after."""
+    rec = out_snap = None
+    if mu_rec is not None:
+        rec = mu_rec.copy()
+        rec[np.arange(len(rec)) * rec_every >= step] = np.nan
+    if snap is not None:
+        out_snap = snap.copy()
+        out_snap[np.asarray(snap_steps) >= step] = np.nan
+    return rec, out_snap
 
 
 def _put(batch, lo: int, hi: int, x, v, xc, mu_rec, snap) -> None:
@@ -215,29 +265,33 @@ class _Shared:
     def stretch(self, end: int):
         """Step to ``end``; the bounds of every state from here to there: (lo, hi, zc_min, zmax_min),
         inflated by ``reach``."""
+        self.bounds_into(end, self.lo, self.hi, self.zp)
+        r = self.reach
+        zp = self.zp.numpy().astype(np.float64) - r
+        return self.lo.numpy().astype(np.float64) - r, self.hi.numpy().astype(np.float64) + r, zp[0], zp[1]
+
+    def bounds_into(self, end: int, lo, hi, zp) -> None:
+        """Step to ``end``, the bounds of every state on the way (not inflated) left in the device
+        arrays lo, hi (3,) and zp (2,): no read back to the host."""
         b, nm, dev = self.b, self.sim.model, self.dev
-        self.lo.fill_(np.inf)
-        self.hi.fill_(-np.inf)
-        self.zp.fill_(np.inf)
+        lo.fill_(np.inf)
+        hi.fill_(-np.inf)
+        zp.fill_(np.inf)
         if self.sampled:
             def sample():
-                wp.launch(_kprefix.swept_bounds, dim=nm.n_nodes, inputs=[b.a.x, nm.n_knots, self.lo, self.hi,
-                                                                         self.zp], device=dev,
-                          block_dim=_types.world_block(dev))
+                wp.launch(_kprefix.swept_bounds, dim=nm.n_nodes, inputs=[b.a.x, nm.n_knots, lo, hi, zp],
+                          device=dev, block_dim=_types.world_block(dev))
             sample()
             while b.steps < end:
                 b.advance(min(SAMPLE_EVERY, end - b.steps))
                 sample()
         else:  # one launch, bounds at every step
             n = end - b.steps
-            wp.launch(_integrate.prefix_rollout, dim=1, inputs=[b.m, b.wd, b.a, b.b, n, self.lo, self.hi,
-                                                                self.zp], device=dev, block_dim=1)
+            wp.launch(_integrate.prefix_rollout, dim=1, inputs=[b.m, b.wd, b.a, b.b, n, lo, hi, zp],
+                      device=dev, block_dim=1)
             if n % 2:
                 b.a, b.b = b.b, b.a
             b.steps = end
-        r = self.reach
-        zp = self.zp.numpy().astype(np.float64) - r
-        return self.lo.numpy().astype(np.float64) - r, self.hi.numpy().astype(np.float64) + r, zp[0], zp[1]
 
     def healthy(self, phase: int) -> bool:
         """The shared world is in ``phase``, recorded no event and was never flagged diverged."""
@@ -258,24 +312,39 @@ def compute(sim, rec_every: int, snap_steps: np.ndarray) -> SharedPrefix | None:
     S = sim.model.steps(cfg.mission.t_on)
     if S < SAMPLE_EVERY:
         return None
+    K = cfg.integrator.steps_per_launch
     tried = None
     for cap in (PREFIX_MAX_SPEED, cfg.integrator.max_speed):
         sh = _Shared(sim, SPACE.mean, rec_every, snap_steps, cap)
         if sh.cap == tried:
             break
         tried = sh.cap
-        lo, hi, zc, _ = sh.stretch(S)
+        # the stretches' bounds and end states stay on the device until the prefix is done
+        ends = np.minimum(np.arange(1, -(-S // K) + 1) * K, S)
+        J, nn, dev = len(ends), sim.model.n_nodes, sim.device
+        bl, bh = (wp.zeros((J, 3), dtype=float, device=dev) for _ in range(2))
+        bz = wp.zeros((J, 2), dtype=float, device=dev)
+        cx, cv, cxc = (wp.zeros((J, nn), dtype=wp.vec3, device=dev) for _ in range(3))
+        for j, end in enumerate(ends):
+            sh.bounds_into(int(end), bl[j], bh[j], bz[j])
+            for dst, src in ((cx, sh.b.a.x), (cv, sh.b.a.v), (cxc, sh.b.a.xc)):
+                wp.copy(dst[j], src[0])
         if not sh.healthy(_types.PHASE_FREE):
             continue
-        x, v, xc = sh.state()
+        r = sh.reach
+        lo, hi = bl.numpy().astype(np.float64) - r, bh.numpy().astype(np.float64) + r
+        zc = bz.numpy()[:, 0].astype(np.float64) - r
+        cx, cv, cxc = cx.numpy(), cv.numpy(), cxc.numpy()
         wd = sh.b.wd
         return SharedPrefix(
-            steps=S, x=x, v=v, xc=xc,
+            steps=S, x=cx[-1].copy(), v=cv[-1].copy(), xc=cxc[-1].copy(),
             mu_rec=wd.mu_rec.numpy()[0].copy() if rec_every else None,
             snap=wd.snap.numpy()[0].copy() if len(snap_steps) else None,
-            lo=lo, hi=hi, zc_min=zc, reach=sh.reach, speed_cap=sh.cap,
+            lo=lo.min(axis=0), hi=hi.max(axis=0), zc_min=float(zc.min()), reach=sh.reach, speed_cap=sh.cap,
             bound_radius=float(sh.b.m.bound_radius),
-            contact_on=bool(cfg.contact.enabled), open_offset=cfg.mission.open_offset)
+            contact_on=bool(cfg.contact.enabled), open_offset=cfg.mission.open_offset,
+            rec_every=rec_every, snap_steps=np.asarray(snap_steps, np.int64),
+            cp_steps=ends.astype(np.int64), cp_x=cx, cp_v=cv, cp_xc=cxc, cp_lo=lo, cp_hi=hi, cp_zc=zc)
     return None
 
 

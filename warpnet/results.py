@@ -53,8 +53,9 @@ class Results:
     status: np.ndarray
     steps: np.ndarray
     """(n,) integration steps from t = 0 to each world's t_end. Worlds that joined the shared
-    trajectory (``meta['prefix_worlds']`` of them, ``meta['trunk_worlds']`` past thrust-on) did not
-    step ``meta['shared_steps']`` of them (in all) themselves; the shared world stepped
+    trajectory (``meta['prefix_worlds']`` of them at thrust-on, ``meta['trunk_worlds']`` of those past
+    it, ``meta['trunk_steps']`` steps in all; ``meta['checkpoint_worlds']`` before it) did not step
+    ``meta['shared_steps']`` of them (in all) themselves; the shared world stepped
     ``meta['shared_world_steps']`` in this run (0 when kept from an earlier one)."""
     mu_times: np.ndarray | None = None
     """(T,) recording times, s."""

@@ -116,7 +116,8 @@ class Simulator:
         res = Results.concatenate(parts)
         res.meta["step_s"] = sum(p.meta["step_s"] for p in parts)
         res.meta["score_s"] = sum(p.meta["score_s"] for p in parts)
-        for k in ("prefix_s", "prefix_worlds", "trunk_worlds", "shared_steps", "shared_world_steps"):
+        for k in ("prefix_s", "prefix_worlds", "trunk_worlds", "checkpoint_worlds", "trunk_steps",
+                  "shared_steps", "shared_world_steps"):
             res.meta[k] = sum(p.meta[k] for p in parts)
         res.meta["prefix_steps"] = max(p.meta["prefix_steps"] for p in parts)
         wall = time.perf_counter() - t0
@@ -389,19 +390,21 @@ class Simulator:
         n = len(scen)
         K = self.cfg.integrator.steps_per_launch
         prefix, prefix_s = self._shared_prefix(rec_every, snap_steps)
-        # where each world joins: -1 at t = 0, 0 at thrust-on (the prefix), d > 0 d launches later (trunk)
-        entry = np.full(n, -1)
+        # the step at which each world leaves the shared trajectory (0: stepped from t = 0): thrust-on for
+        # those its target leaves alone until then, a stretch of the prefix before it for the others,
+        # or, past it, a stretch of the trunk of worlds with the same controls
+        join = np.zeros(n, dtype=np.int64)
         trunk, shared_world = None, prefix.steps if prefix is not None and prefix_s else 0
         if prefix is not None:
-            entry[prefix.eligible(scen)] = 0
+            join = prefix.join_steps(scen)
+            on = join == prefix.steps
             ctrl = scen[:, 9:18]
-            if self.cfg.integrator.shared_trunk and n > 1 and (ctrl == ctrl[0]).all() and (entry == 0).any():
+            if self.cfg.integrator.shared_trunk and n > 1 and (ctrl == ctrl[0]).all() and on.any():
                 trunk, trunk_s = self._trunk(prefix, rec_every, snap_steps, ctrl[0])
                 prefix_s += trunk_s
                 if trunk is not None:
                     shared_world += trunk.world_steps if trunk_s else 0
-                    on = entry == 0
-                    entry[on] = trunk.depth(SPACE.to_si(scen[on])[:, 0:3])
+                    join[on] += K * trunk.depth(SPACE.to_si(scen[on])[:, 0:3])
         if self.device == "cpu" and self.kernel != "fused":
             nthreads = self.cfg.integrator.cpu_threads or os.cpu_count() or 1
         else:  # one GPU stream; Warp's CPU tile arena (fused kernel) is not safe across threads
@@ -424,24 +427,31 @@ class Simulator:
         def lane(k):
             t0 = time.perf_counter()
             lo, hi = bounds[k], bounds[k + 1]
-            order = np.argsort(entry[lo:hi], kind="stable")  # rows by the step at which they join
-            e = entry[lo:hi][order]
+            order = np.argsort(join[lo:hi], kind="stable")  # rows by the step at which they join
+            js = join[lo:hi][order]
             b = Batch(self, scen[lo:hi][order], rec_every, snap_steps)
-            if (e >= 0).any():
-                prefix.start(b, stepped=e < 0)
-                b.active = int((e <= 0).sum())
+            if js[-1] > 0:  # some worlds start from the shared trajectory
+                if js[0] > 0:
+                    prefix.seat(b, int(js[0]))
+                else:
+                    b.active = int((js == 0).sum())
                 if bar is not None:
                     with bar_lock:
                         bar.update(b.steps)
             while b.steps < max_steps:
-                if b.active < b.n:  # the rows whose target could act from this launch on join here
-                    d = (b.steps - prefix.steps) // K
-                    if d > 0 and (c := int((e == d).sum())) > 0:
-                        trunk.admit(b, b.active, b.active + c, d)
-                b.advance(K)
+                # the rows that leave the shared trajectory here join the batch
+                while b.active < b.n and js[b.active] == b.steps:
+                    G = b.steps
+                    c = int((js == G).sum())
+                    if G <= prefix.steps:
+                        prefix.admit(b, b.active, b.active + c, G)
+                    else:
+                        trunk.admit(b, b.active, b.active + c, (G - prefix.steps) // K)
+                n_adv = K if b.active == b.n else min(K, int(js[b.active]) - b.steps)
+                b.advance(n_adv)
                 if bar is not None:
                     with bar_lock:
-                        bar.update(K)
+                        bar.update(n_adv)
                 frozen = b.frozen()  # one read of the phases per launch, for both uses
                 if frozen.all():
                     break
@@ -473,10 +483,12 @@ class Simulator:
         timing["step_s"] += prefix_s
         res.meta.update(timing)
         on_step = prefix.steps if prefix is not None else 0
-        joined = np.where(entry > 0, on_step + entry * K, on_step)[entry >= 0]
-        res.meta.update({"prefix_s": prefix_s, "prefix_worlds": int((entry >= 0).sum()),
-                         "prefix_steps": on_step, "trunk_worlds": int((entry > 0).sum()),
-                         "shared_steps": int(joined.sum()), "shared_world_steps": shared_world})
+        at_on = join >= on_step if on_step else np.zeros(n, dtype=bool)
+        res.meta.update({"prefix_s": prefix_s, "prefix_worlds": int(at_on.sum()), "prefix_steps": on_step,
+                         "trunk_worlds": int((at_on & (join > on_step)).sum()),
+                         "checkpoint_worlds": int(((join > 0) & ~at_on).sum()),
+                         "trunk_steps": int((join[at_on] - on_step).sum()),
+                         "shared_steps": int(join.sum()), "shared_world_steps": shared_world})
         return res
 
 
