@@ -14,6 +14,11 @@
 #      world at the end of the last stretch before): parity, whole captures of 2,500 (this tree,
 #      session 13's, this tree), the 2,500-run study twice, the PPO batch, the 20,000-run study;
 #      $OUT/../gpu14e.tgz
+#   f: after the prefix's device-resident stretches and the trunk's node-level contact test: parity,
+#      whole captures of 2,500 (this tree, session 13's, this tree), the 2,500-run study twice, the
+#      20,000-run study; $OUT/../gpu14f.tgz
+#   g: the prefix and the trunk timed apart (benchmarks/prefix_parts.py), the trunk with and without
+#      its samples kept
 set -u
 export PYTHONUNBUFFERED=1
 OUT=${OUT:-runs/gpu14}; mkdir -p "$OUT"; export OUT
@@ -57,5 +62,12 @@ case "$PART" in
      timeout 100 $B -k ppo_batch --out "$OUT/ppo_batch.json" 2>&1 | q | grep "wall\|diverged"
      timeout 300 $B -k saltelli_all --out "$OUT/saltelli_all.json" 2>&1 | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000
      (cd "$OUT" && tar czf ../gpu14e.tgz . ) ;;
+  f) timeout 200 $B -k kernel_parity --out "$OUT/parity.json" 2>&1 | q | grep "differing\|diverged"
+     rollout new; rollout s13 .devs13; rollout new_b
+     for i in 1 2; do timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_$i.json" 2>&1 | q | grep "_s\["
+       rm -rf "$OUT"/saltelli_fixed_M500; done
+     timeout 300 $B -k saltelli_all --out "$OUT/saltelli_all.json" 2>&1 | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000
+     (cd "$OUT" && tar czf ../gpu14f.tgz . ) ;;
+  g) timeout 200 python3 -m benchmarks.prefix_parts cuda:0 2>&1 | q | tee "$OUT/prefix_parts.txt" ;;
   p) timeout 300 $B -k launch_parts --repeats 5 --out "$OUT/launch_parts.json" 2>&1 | q | tail -8 ;;
 esac

@@ -37,6 +37,23 @@ def swept_bounds(x: wp.array2d(dtype=wp.vec3), n_knots: int, lo: wp.array(dtype=
 
 
 @wp.kernel
+def sample_depth(samples: wp.array2d(dtype=wp.vec3), per_stretch: int, P: wp.array(dtype=wp.vec3),
+                 limit: wp.array(dtype=int), r2: float, depth: wp.array(dtype=int)):
+    """Target w's contact depth in the shared world's samples (per_stretch consecutive samples per
+    stretch, a sample a row of node positions): lowered to the first stretch in which node i comes
+    closer than sqrt(r2) to P[w] (depth[w] starts at limit[w], where its trigger planes end the
+    search). One thread per (world, node)."""
+    w, i = wp.tid()
+    p = P[w]
+    for j in range(limit[w]):
+        for k in range(per_stretch):
+            r = samples[j * per_stretch + k, i] - p
+            if wp.dot(r, r) < r2:
+                wp.atomic_min(depth, w, j)
+                return
+
+
+@wp.kernel
 def attitude_advance(m: ModelData, wd: WorldData, row0: int, n_steps: int):
     """Advance world row0 + tid's target attitude (wd.quat, wd.omega) by n_steps steps of
     ``rotation_step``: the sequence the stepping kernels apply, one step each."""
@@ -49,4 +66,4 @@ def attitude_advance(m: ModelData, wd: WorldData, row0: int, n_steps: int):
     wd.omega[w] = om
 
 
-__all__ = ["swept_bounds", "attitude_advance"]
+__all__ = ["swept_bounds", "sample_depth", "attitude_advance"]

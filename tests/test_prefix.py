@@ -278,3 +278,28 @@ def test_load_rows_consecutive_and_scattered():
         np.testing.assert_array_equal(dst.state()[0][rows], src.state()[0])
         np.testing.assert_array_equal(dst.world()["quat"][rows], src.world()["quat"])
         np.testing.assert_array_equal(dst.wd.target_pos.numpy()[rows], src.wd.target_pos.numpy())
+
+
+def test_sample_depth_finds_the_first_stretch_a_node_comes_close():
+    # the trunk's contact test where bounds are sampled (kernels.prefix.sample_depth): two nodes, three
+    # stretches of two samples; a target is reached in the first stretch with a sampled node closer
+    # than the radius, and never beyond its planes' limit
+    import warp as wp
+
+    from kernels.prefix import sample_depth
+
+    far = [100.0, 0.0, 0.0]
+    samples = np.array([[far, far], [far, far],  # stretch 0
+                        [far, [0.0, 0.0, 5.0]], [far, far],  # stretch 1: node 1 passes 5 m above the origin
+                        [[0.0, 0.0, 0.5], far], [far, far]], np.float32)  # stretch 2: node 0 at 0.5 m
+    P = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 3.0], [50.0, 0.0, 0.0]], np.float32)
+    limit = np.array([3, 1, 3, 3], np.int32)
+    out = {}
+    for r in (1.0, 6.0):
+        depth = wp.array(limit, dtype=int, device="cpu")
+        args = [wp.array(samples, dtype=wp.vec3, device="cpu"), 2, wp.array(P, dtype=wp.vec3, device="cpu"),
+                wp.array(limit, dtype=int, device="cpu"), r * r, depth]
+        wp.launch(sample_depth, dim=(len(P), 2), inputs=args, device="cpu", block_dim=1)
+        out[r] = depth.numpy().tolist()
+    assert out[1.0] == [2, 1, 3, 3]  # within 1 m: node 0 in stretch 2 (target 1 stops at its limit 1)
+    assert out[6.0] == [1, 1, 1, 3]  # within 6 m: node 1 in stretch 1

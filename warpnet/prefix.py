@@ -53,6 +53,7 @@ PREFIX_MAX_SPEED = 25.0
 # m/s: the trunk world's divergence speed past thrust-on (the thrusting reference net reaches about
 # 30 m/s by the time its MUs pass the lowest target's planes): a reach of 0.3 m between two samples
 TRUNK_MAX_SPEED = 60.0
+SAMPLE_KEEP = True  # where bounds are sampled, the trunk keeps its samples (node-level contact test)
 MARGIN = 1.0e-3  # m: kept clear of the bounding sphere and the planes beyond the float32 rounding
 FAR = -1.0e6  # m: the shared world's target height (its planes are never crossed)
 
@@ -177,13 +178,36 @@ class Trunk:
     open_offset: float
     close_offset: float
     world_steps: int  # steps the trunk world stepped past thrust-on
+    # where bounds are sampled: every sample of every stretch (SAMPLE_EVERY steps apart, on the device,
+    # (J * per_stretch, n_nodes) positions), so that contact is tested against the nodes, not the box
+    samples: wp.array | None = None
+    per_stretch: int = 0
+
+    def _node_depth(self, P: np.ndarray, limit: np.ndarray) -> np.ndarray:
+        """(n,) the first stretch in which a sampled node comes within the bounding radius (plus reach)
+        of P, at most ``limit``."""
+        dev = self.samples.device
+        depth = wp.array(limit.astype(np.int32), dtype=int, device=dev)
+        r = self.bound_radius + self.reach + MARGIN
+        wp.launch(_kprefix.sample_depth, dim=(len(P), self.samples.shape[1]), inputs=[
+            self.samples, self.per_stretch, wp.array(np.asarray(P, np.float32), dtype=wp.vec3, device=dev),
+            wp.array(limit.astype(np.int32), dtype=int, device=dev), float(r * r), depth], device=dev,
+            block_dim=_types.world_block(dev))  # the block size warmup() loaded the module at
+        return depth.numpy().astype(np.int64)
 
     def depth(self, P: np.ndarray) -> np.ndarray:
         """(n,) int: how many stretches targets with CoM at P ((n, 3), m) leave alone: a world with
         depth d > 0 joins its batch at steps[d - 1]; d = 0: at thrust-on."""
-        clear = _clear(P, self.lo, self.hi, self.zc_min, self.zt_min, self.bound_radius, self.contact_on,
-                       self.open_offset, self.close_offset)
-        return np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
+        def first(clear):
+            return np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
+
+        if self.samples is None or not self.contact_on:
+            return first(_clear(P, self.lo, self.hi, self.zc_min, self.zt_min, self.bound_radius,
+                                self.contact_on, self.open_offset, self.close_offset))
+        # the planes against the MU bounds, then contact against the sampled nodes up to there
+        planes = first(_clear(P, self.lo, self.hi, self.zc_min, self.zt_min, self.bound_radius, False,
+                              self.open_offset, self.close_offset))
+        return self._node_depth(P, planes)
 
     def admit(self, batch, lo: int, hi: int, d: int) -> None:
         """Rows [lo, hi) of ``batch`` (waiting at the thrust-on state; ``Batch.advance`` kept their
@@ -261,6 +285,8 @@ class _Shared:
         self.lo = wp.zeros(3, dtype=float, device=dev)
         self.hi = wp.zeros(3, dtype=float, device=dev)
         self.zp = wp.zeros(2, dtype=float, device=dev)
+        self.keep = None  # (rows, n_nodes) device array: where sampled states are kept (compute_trunk)
+        self.kept = 0
 
     def stretch(self, end: int):
         """Step to ``end``; the bounds of every state from here to there: (lo, hi, zc_min, zmax_min),
@@ -281,6 +307,9 @@ class _Shared:
             def sample():
                 wp.launch(_kprefix.swept_bounds, dim=nm.n_nodes, inputs=[b.a.x, nm.n_knots, lo, hi, zp],
                           device=dev, block_dim=_types.world_block(dev))
+                if self.keep is not None:
+                    wp.copy(self.keep[self.kept], b.a.x[0])
+                    self.kept += 1
             sample()
             while b.steps < end:
                 b.advance(min(SAMPLE_EVERY, end - b.steps))
@@ -363,6 +392,9 @@ def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndar
     scen[9:18] = controls
     sh = _Shared(sim, scen, rec_every, snap_steps, TRUNK_MAX_SPEED)
     prefix.start(sh.b)
+    per = -(-K // SAMPLE_EVERY) + 1  # samples per stretch (its first state included)
+    if sh.sampled and SAMPLE_KEEP:
+        sh.keep = wp.zeros(((last - sh.b.steps) // K * per, nm.n_nodes), dtype=wp.vec3, device=sim.device)
     rows = []
     while sh.b.steps + K <= last:
         lo, hi, zc, zmax = sh.stretch(sh.b.steps + K)
@@ -386,4 +418,5 @@ def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndar
         snap_steps=np.asarray(snap_steps, np.int64), rec_every=rec_every,
         lo=np.stack(col[4]), hi=np.stack(col[5]), zc_min=np.array(col[6]), zt_min=np.array(col[7]),
         reach=sh.reach, bound_radius=float(sh.b.m.bound_radius), contact_on=bool(cfg.contact.enabled),
-        open_offset=ms.open_offset, close_offset=ms.close_offset, world_steps=sh.b.steps - prefix.steps)
+        open_offset=ms.open_offset, close_offset=ms.close_offset, world_steps=sh.b.steps - prefix.steps,
+        samples=sh.keep, per_stretch=per if sh.keep is not None else 0)
