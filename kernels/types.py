@@ -25,10 +25,10 @@ N_MU = wp.constant(4)
 
 def world_block(device) -> int:
     """Threads per block of the kernels that run one thread per world (target attitude, bounds): one
-    on the CPU (a launch is one task there), a whole warp on CUDA. A block of one thread fills a warp
-    of which one lane works, and the float64 attitude of 2,500 worlds then queued as 2,500 warps on
-    the SMs' float64 pipes (1.6 ms per 1,000 steps on an H100, 5 % of a launch: benchmarks/NOTES.md
-    item 37); 32 worlds per warp share each instruction."""
+    on the CPU (a launch is one task there), a whole warp on CUDA, where a block of one thread fills a
+    warp of which one lane works. With the attitude rows laid out step-major (``fused.Attitude``) the
+    attitude ahead of a 1,000-step launch of 2,500 worlds fell from 1.6 to 0.49 ms on an H100
+    (benchmarks/NOTES.md item 37)."""
     return 1 if wp.get_device(device).is_cpu else 32
 
 

@@ -2,12 +2,12 @@
 
 A capture is scored by the convex hull of its net (``qoi.hulls``: Qhull through SciPy). Qhull holds
 the interpreter lock, so on a GPU one host thread computed the hulls of all worlds one after the
-other, and the hulls of the last worlds to finish were left for after the last step (0.4-0.5 s of a
-2,500-capture run on an H100: benchmarks/NOTES.md item 37). :class:`HullPool` sends groups of
+other, and the hulls of the last worlds to finish were left for after the last step (0.34-0.54 s of a
+2,500-capture run on an H100: benchmarks/NOTES.md item 41). :class:`HullPool` sends groups of
 worlds to worker processes (started with ``python -c``, so that a user's script is never imported
-again), each computing ``qoi.hulls`` on its own core: the same function on the same float64 points,
-so the same volumes and areas bit for bit. A worker that fails takes its jobs' futures with it;
-``Batch.results`` then computes those hulls here.
+again; they load ``warpnet/qoi.py`` alone, without Warp), each computing ``qoi.hulls`` on its own
+core: the same function on the same float64 points, so the same volumes and areas bit for bit. A
+worker that fails takes its jobs' futures with it; ``Batch.results`` then computes those hulls here.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 from concurrent.futures import Future
+from pathlib import Path
 
 import numpy as np
 
@@ -101,10 +102,7 @@ class _Worker:
     """One worker process and the thread that reads its answers."""
 
     def __init__(self, env):
-        # the answers go to a copy of the worker's stdout; its stdout proper goes to stderr, so that
-        # nothing an import prints can mix with them
-        code = "import os; fd = os.dup(1); os.dup2(2, 1); import warpnet.hullpool as h; h._serve(fd)"
-        self.proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+        self.proc = subprocess.Popen([sys.executable, "-c", _WORKER, _QOI, __file__], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
         self.futures: dict[int, Future] = {}
         self.lock = threading.Lock()
@@ -158,10 +156,29 @@ class _Worker:
             self.proc.wait()
 
 
-def _serve(fd: int) -> None:
-    """A worker: (job, points) pickles from stdin, (job, volume, area) pickles to file descriptor fd."""
-    from .qoi import hulls
+_QOI = str(Path(__file__).with_name("qoi.py"))
+# A worker: at a lower priority than the process driving the device (it starts while that process
+# steps), its answers on a copy of its stdout (its stdout proper goes to stderr, so that nothing an
+# import prints can mix with them), and only NumPy and SciPy imported: warpnet/qoi.py and this file
+# are loaded alone, not the warpnet package (Warp).
+_WORKER = """
+import importlib.util, os, sys
+os.nice(10)
+fd = os.dup(1)
+os.dup2(2, 1)
+def load(name, path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+qoi = load("_warpnet_qoi", sys.argv[1])
+load("_warpnet_hullpool", sys.argv[2])._serve(fd, qoi.hulls)
+"""
 
+
+def _serve(fd: int, hulls) -> None:
+    """A worker: (job, points) pickles from stdin, ``hulls(points, 1)`` as (job, volume, area) pickles
+    to file descriptor fd."""
     inp, out = sys.stdin.buffer, os.fdopen(fd, "wb")
     while True:
         try:

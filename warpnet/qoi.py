@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .config import TargetConfig
+if TYPE_CHECKING:  # this file imports nothing else of warpnet: the hull workers load it alone
+    from .config import TargetConfig
 
 __all__ = ["hull_volume_area", "hulls", "cqi", "CQI_SUCCESS", "LOCKS_SUCCESS"]
 
