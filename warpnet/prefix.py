@@ -8,10 +8,11 @@ centroid below Z_D + open_offset; t_close: the MUs below Z_D - close_offset); th
 attitude does not depend on the net. So:
 
 1. one world, with contact off and no trigger plane of its own, is stepped from t = 0 to the
-   thrust-on step S (the **prefix**, :class:`SharedPrefix`), tracking a box around all its nodes and
-   the least MU heights the planes test: on the CPU reference path at every step (one launch,
+   thrust-on step S (the **prefix**, :class:`SharedPrefix`) in stretches of one batch launch
+   (``steps_per_launch``), tracking per stretch a box around all its nodes and the least MU heights
+   the planes test: on the CPU reference path at every step (one launch,
    ``kernels.integrate.prefix_rollout``), else every ``SAMPLE_EVERY`` steps between launches
-   (``kernels.prefix.swept_bounds``);
+   (``kernels.prefix.swept_bounds``), and keeping the state at each stretch's end;
 2. between two samples a node moves at most ``SAMPLE_EVERY * dt * cap`` (where bounds are sampled the
    shared world runs with the divergence speed ``cap``: a faster node marks it diverged, and a
    diverged prefix is stepped again with ``integrator.max_speed``, a diverged stretch of the trunk is
@@ -21,15 +22,17 @@ attitude does not depend on the net. So:
    the MU bounds feels exactly the forces of the shared world and records no event: it starts at
    step S from the shared state (positions, velocities and their Kahan compensations, the recordings
    made so far), its attitude advanced by S steps of the same RK4 (``kernels.prefix.attitude_advance``).
-   The run is then bit for bit the one from t = 0 (tests/test_prefix.py); the other worlds of the
-   batch are stepped from t = 0 to S together first, so that the whole batch goes on from S in step.
+   The run is then bit for bit the one from t = 0 (tests/test_prefix.py). Any other world leaves
+   the shared world in the same way at the end of the last stretch its target leaves alone
+   (``SharedPrefix.join_steps``; step 0 if none), and is stepped from there.
 
 Past t_on the worlds of a run that all have the same controls also thrust alike, so the shared
 world goes on (the **trunk**, :class:`Trunk`), cut into the launches of ``steps_per_launch`` steps
 that the batch makes: each world joins the batch at the first launch boundary after which its target
-could act (``Trunk.depth``), and waits until then (``Batch.active``: a batch's rows are ordered by
-the step at which they join, only the rows that have joined are launched, and the waiting ones have
-only their target attitude advanced).
+could act (``Trunk.depth``: its trigger planes against the MU bounds, contact against the box or,
+where bounds are sampled, against every sampled node), and waits until then. One batch holds every
+world of a run: its rows are ordered by the step at which they join (``Batch.active``: only the rows
+that have joined are launched, and the waiting ones have only their target attitude advanced).
 """
 
 from __future__ import annotations
