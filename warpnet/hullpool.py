@@ -163,7 +163,8 @@ _QOI = str(Path(__file__).with_name("qoi.py"))
 # are loaded alone, not the warpnet package (Warp).
 _WORKER = """
 import importlib.util, os, sys
-os.nice(10)
+if hasattr(os, "nice"):
+    os.nice(10)
 fd = os.dup(1)
 os.dup2(2, 1)
 def load(name, path):
