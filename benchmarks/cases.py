@@ -357,6 +357,9 @@ def prefix_bounds(rec, device, repeats, quick):
     scen = sim.scenarios(_targets(n), controller=warpnet.FixedControl())
     use = p.eligible(scen)
     rec.add(f"worlds_from_prefix[n={n}]", int(use.sum()), "", **cfg)
+    # the others leave the prefix at the end of a stretch before their target acts
+    early = p.join_steps(scen)[~use] * sim.cfg.integrator.dt
+    rec.add(f"checkpoint_join_s[n={n}]", early.tolist(), "s", **cfg)
     # the Fixed-Control trunk past t_on: where the worlds join it
     t0 = time.perf_counter()
     tr = sim.shared_trunk(warpnet.SPACE.mean[9:18])
@@ -614,3 +617,50 @@ def launch_parts(rec, device, repeats, quick):
     rec.add(f"attitude_ahead_ms[n={n}]", 1e3 * timed(att), "ms", **cfg)
     rec.add(f"fused_ms[n={n}]", 1e3 * timed(fused), "ms", **cfg)
     rec.add(f"advance_and_read_ms[n={n}]", 1e3 * timed(loop), "ms", **cfg)
+
+
+@benchmark("contact_warps", devices=("cpu",))
+def contact_warps(rec, device, repeats, quick):
+    """How many node warps of the fused kernel (32 consecutive nodes, one per thread) hold a node that
+    runs each stage of the contact test, by phase: inside the target's bounding sphere, past the
+    body-frame reject, in penetration (the reference kernels on 8 whole Fixed-Control captures from
+    t = 0, sampled every 200 steps)."""
+    import warpnet
+    from kernels.types import PHASE_CLOSING, PHASE_DONE, PHASE_THRUST
+
+    sim = _sim(device, kernel="reference", shared_prefix=False, shared_trunk=False)
+    tg = sim.cfg.target
+    R, H, rad = tg.radius, 0.5 * tg.length, sim.model.radius
+    bound = np.hypot(R, H) + rad.max() + 0.01
+    n = 2 if quick else 8
+    b = sim.batch(sim.scenarios(_targets(n), controller=warpnet.FixedControl()))
+    nn = sim.model.n_nodes
+    warps = -(-nn // 32)
+
+    def count(mask):  # warps with a node in mask, nodes in mask
+        pad = np.zeros(warps * 32, bool)
+        pad[:nn] = mask
+        return int(pad.reshape(warps, 32).any(axis=1).sum()), int(mask.sum())
+
+    stats = {PHASE_THRUST: [], PHASE_CLOSING: []}
+    while not b.done():
+        b.advance(200)
+        x, _ = b.state()
+        ph, rot, c = b.wd.phase.numpy(), b.wd.rot.numpy(), b.wd.target_pos.numpy()
+        for w in np.flatnonzero(ph < PHASE_DONE):
+            if int(ph[w]) not in stats:
+                continue
+            r = x[w] - c[w]
+            sphere = (r * r).sum(axis=1) < bound * bound
+            pb = r @ rot[w]  # body frame: R^T r
+            reach = (sphere & (pb[:, 0] ** 2 + pb[:, 1] ** 2 < (R + rad + 1e-3) ** 2)
+                     & (np.abs(pb[:, 2]) < H + rad + 1e-3))
+            a, z = np.hypot(pb[:, 0], pb[:, 1]) - R, np.abs(pb[:, 2]) - H
+            sdf = np.where((a > 0) & (z > 0), np.hypot(a, z), np.maximum(a, z))
+            stats[int(ph[w])].append([*count(sphere), *count(reach), *count(reach & (rad - sdf > 0))])
+    for phase, rows in stats.items():
+        m = np.asarray(rows, float).mean(axis=0)
+        cfg = {"n": n, "warps": warps, "samples": len(rows), "phase": int(phase)}
+        name = "thrust" if phase == PHASE_THRUST else "closing"
+        for k, stage in enumerate(("sphere", "reach", "penetration")):
+            rec.add(f"{name}_warps_{stage}", float(m[2 * k]), "", nodes=float(m[2 * k + 1]), **cfg)

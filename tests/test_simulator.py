@@ -178,23 +178,20 @@ def test_prescored_hulls_equal_hulls_at_the_end(eight, scorer):
     # on a GPU the host computes the hulls of finished worlds while the device steps the others
     # (Batch.prescore), on a thread or in worker processes (warpnet.hullpool); the scores must be
     # those computed once every world is frozen
-    from concurrent.futures import ThreadPoolExecutor
-
-    from warpnet.hullpool import HullPool
+    from warpnet.hullpool import HullPool, HullThread
 
     sim, scen, res8 = eight
     b = sim.batch(scen)
-    ex = ThreadPoolExecutor(1) if scorer == "thread" else HullPool(2)
-    pool = ex if scorer == "processes" else None
+    ex = HullThread() if scorer == "thread" else HullPool(2)
     try:
         while True:  # as Simulator._run_chunk does
             b.advance(sim.cfg.integrator.steps_per_launch)
             if b.done():
                 break
             b.prescore(ex)
-        res = b.results(keep_final=True, pool=pool)
+        res = b.results(keep_final=True, scorer=ex)
     finally:
-        ex.shutdown() if scorer == "thread" else ex.close()
+        ex.close()
     assert 0 < b._prescored.sum() < len(scen) and b._hull_jobs
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(res, f), getattr(res8, f), err_msg=f)

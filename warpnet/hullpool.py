@@ -20,12 +20,12 @@ import pickle
 import subprocess
 import sys
 import threading
-from concurrent.futures import Future
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["HullPool", "shared", "workers_for"]
+__all__ = ["HullPool", "HullThread", "shared", "workers_for"]
 
 MIN_CORES = 6  # below this (a CPU-only or CI machine) the hulls are computed by one host thread
 
@@ -96,6 +96,22 @@ class HullPool:
     def __del__(self):
         with contextlib.suppress(Exception):
             self.close()
+
+
+class HullThread:
+    """One host thread computing ``qoi.hulls`` (where there are no hull workers), with HullPool's
+    ``map`` and ``close``."""
+
+    def __init__(self):
+        self._ex = ThreadPoolExecutor(max_workers=1)
+
+    def map(self, points: np.ndarray) -> list[tuple[slice, Future]]:
+        from .qoi import hulls
+
+        return [(slice(None), self._ex.submit(hulls, points, 1))]
+
+    def close(self) -> None:
+        self._ex.shutdown(wait=True, cancel_futures=True)
 
 
 class _Worker:

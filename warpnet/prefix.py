@@ -63,33 +63,54 @@ FAR = -1.0e6  # m: the shared world's target height (its planes are never crosse
 
 @dataclass
 class SharedPrefix:
-    """The state of every eligible world at the thrust-on step ``steps``."""
+    """The prefix, cut into stretches of one batch launch [cp_steps[j - 1], cp_steps[j]]
+    (cp_steps[-1] = 0, the last one ending at the thrust-on step ``steps``): per stretch a box around
+    its nodes and the least MU centroid height (inflated by ``reach``), and the state at its end."""
 
     steps: int
-    x: np.ndarray  # (n_nodes, 3) float32 positions
-    v: np.ndarray  # velocities
-    xc: np.ndarray  # Kahan compensations of the positions
+    cp_steps: np.ndarray  # (J,) int
+    cp_x: np.ndarray  # (J, n_nodes, 3) float32 positions at cp_steps[j]
+    cp_v: np.ndarray  # velocities
+    cp_xc: np.ndarray  # Kahan compensations of the positions
+    cp_lo: np.ndarray  # (J, 3) the stretch's swept box of every node
+    cp_hi: np.ndarray
+    cp_zc: np.ndarray  # (J,) the stretch's least MU centroid height
     mu_rec: np.ndarray | None  # (frames, 4, 3): the MU recordings made before ``steps``
     snap: np.ndarray | None  # (snapshots, n_nodes, 3): the snapshots taken before ``steps``
-    lo: np.ndarray  # (3,) the swept box of every node, inflated by ``reach``
-    hi: np.ndarray
-    zc_min: float  # the least MU centroid height less ``reach``
+    snap_steps: np.ndarray  # (snapshots,) int
+    rec_every: int
     reach: float  # m: the most a node moves between two samples
     speed_cap: float  # m/s: the prefix world's divergence speed (no node was faster)
     bound_radius: float  # m: a node farther than this from a target's CoM feels no contact
     contact_on: bool
     open_offset: float
-    rec_every: int = 0
-    snap_steps: np.ndarray | None = None  # (snapshots,) int
-    # the prefix cut into stretches [cp_steps[j - 1], cp_steps[j]] (cp_steps[-1] = 0) of one batch launch
-    # each: per stretch its box and least MU centroid height (inflated by reach), and the state at its end
-    cp_steps: np.ndarray | None = None  # (J,) int, the last one ``steps``
-    cp_x: np.ndarray | None = None  # (J, n_nodes, 3)
-    cp_v: np.ndarray | None = None
-    cp_xc: np.ndarray | None = None
-    cp_lo: np.ndarray | None = None  # (J, 3)
-    cp_hi: np.ndarray | None = None
-    cp_zc: np.ndarray | None = None  # (J,)
+
+    @property
+    def x(self) -> np.ndarray:
+        """(n_nodes, 3) positions at thrust-on (``v``, ``xc`` likewise)."""
+        return self.cp_x[-1]
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.cp_v[-1]
+
+    @property
+    def xc(self) -> np.ndarray:
+        return self.cp_xc[-1]
+
+    @property
+    def lo(self) -> np.ndarray:
+        """(3,) the box of every node over the whole prefix (``hi`` likewise)."""
+        return self.cp_lo.min(axis=0)
+
+    @property
+    def hi(self) -> np.ndarray:
+        return self.cp_hi.max(axis=0)
+
+    @property
+    def zc_min(self) -> float:
+        """The least MU centroid height over the whole prefix."""
+        return float(self.cp_zc.min())
 
     def eligible(self, scen: np.ndarray) -> np.ndarray:
         """(n,) bool: the worlds of ``scen`` ((n, 18) scenarios) that may start from the prefix."""
@@ -97,25 +118,21 @@ class SharedPrefix:
 
     def clear_of(self, P: np.ndarray) -> np.ndarray:
         """(n,) bool: whether a target with CoM at P ((n, 3), m) can act on no node before thrust-on:
-        its bounding sphere misses the swept box and its t_open plane stays below the MU centroid."""
-        return _clear(P, self.lo[None], self.hi[None], np.array([self.zc_min]), None, self.bound_radius,
-                      self.contact_on, self.open_offset, 0.0)[:, 0]
+        in every stretch its bounding sphere misses the box and its t_open plane stays below the MU
+        centroid."""
+        return self._depth(P) == len(self.cp_steps)
 
     def join_steps(self, scen: np.ndarray) -> np.ndarray:
         """(n,) int: the step at which each world of ``scen`` ((n, 18)) may leave the shared world: the
-        thrust-on step ``steps`` for the ``eligible``, else the end of the last stretch before the
-        first one its target could act in (0: from t = 0)."""
-        P = SPACE.to_si(scen)[:, 0:3]
-        out = np.full(len(P), self.steps, dtype=np.int64)
-        out[~self.clear_of(P)] = 0
-        if self.cp_steps is not None and (out == 0).any():
-            late = out == 0
-            clear = _clear(P[late], self.cp_lo, self.cp_hi, self.cp_zc, None, self.bound_radius,
-                           self.contact_on, self.open_offset, 0.0)
-            d = np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
-            d = np.minimum(d, len(self.cp_steps) - 1)  # clear of each stretch but not of the whole box
-            out[late] = np.where(d > 0, self.cp_steps[np.maximum(d - 1, 0)], 0)
-        return out
+        end of the last stretch before the first one its target could act in (``steps`` for the
+        ``eligible``, 0: from t = 0)."""
+        d = self._depth(SPACE.to_si(scen)[:, 0:3])
+        return np.where(d > 0, self.cp_steps[np.maximum(d - 1, 0)], 0)
+
+    def _depth(self, P: np.ndarray) -> np.ndarray:
+        """(n,) how many leading stretches targets with CoM at P leave alone."""
+        return _depth(_clear(P, self.cp_lo, self.cp_hi, self.cp_zc, None, self.bound_radius, self.contact_on,
+                             self.open_offset, 0.0))
 
     def start(self, batch) -> None:
         """Put a fresh batch (every world at step 0) at the end of the prefix: every world from it."""
@@ -142,15 +159,11 @@ class SharedPrefix:
         if batch.steps != step or lo != batch.active:
             raise ValueError(f"rows {lo}:{hi} join at step {step}; the batch is at step {batch.steps} with "
                              f"{batch.active} active rows")
-        if step == self.steps:
-            x, v, xc = self.x, self.v, self.xc
-        else:
-            j = int(np.searchsorted(self.cp_steps, step))
-            if j >= len(self.cp_steps) or self.cp_steps[j] != step:
-                raise ValueError(f"step {step} is not the end of a stretch of the prefix")
-            x, v, xc = self.cp_x[j], self.cp_v[j], self.cp_xc[j]
+        j = int(np.searchsorted(self.cp_steps, step))
+        if j >= len(self.cp_steps) or self.cp_steps[j] != step:
+            raise ValueError(f"step {step} is not the end of a stretch of the prefix")
         rec, snap = _before(self.mu_rec, self.rec_every, self.snap, self.snap_steps, step)
-        _put(batch, lo, hi, x, v, xc, rec, snap)
+        _put(batch, lo, hi, self.cp_x[j], self.cp_v[j], self.cp_xc[j], rec, snap)
         batch.wd.step[lo:hi].fill_(step)
         batch.active = hi
 
@@ -201,15 +214,12 @@ class Trunk:
     def depth(self, P: np.ndarray) -> np.ndarray:
         """(n,) int: how many stretches targets with CoM at P ((n, 3), m) leave alone: a world with
         depth d > 0 joins its batch at steps[d - 1]; d = 0: at thrust-on."""
-        def first(clear):
-            return np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
-
         if self.samples is None or not self.contact_on:
-            return first(_clear(P, self.lo, self.hi, self.zc_min, self.zt_min, self.bound_radius,
-                                self.contact_on, self.open_offset, self.close_offset))
+            return _depth(_clear(P, self.lo, self.hi, self.zc_min, self.zt_min, self.bound_radius,
+                                 self.contact_on, self.open_offset, self.close_offset))
         # the planes against the MU bounds, then contact against the sampled nodes up to there
-        planes = first(_clear(P, self.lo, self.hi, self.zc_min, self.zt_min, self.bound_radius, False,
-                              self.open_offset, self.close_offset))
+        planes = _depth(_clear(P, self.lo, self.hi, self.zc_min, self.zt_min, self.bound_radius, False,
+                               self.open_offset, self.close_offset))
         return self._node_depth(P, planes)
 
     def admit(self, batch, lo: int, hi: int, d: int) -> None:
@@ -242,6 +252,11 @@ def _clear(P, lo, hi, zc_min, zt_min, bound_radius, contact_on, open_offset, clo
         out = np.maximum(np.maximum(lo[None] - P[:, None], P[:, None] - hi[None]), 0.0)  # (n, J, 3)
         clear &= np.linalg.norm(out, axis=-1) > bound_radius + MARGIN
     return clear
+
+
+def _depth(clear: np.ndarray) -> np.ndarray:
+    """(n,) the number of leading stretches each row of ``clear`` ((n, J) bool, ``_clear``) leaves alone."""
+    return np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
 
 
 def _before(mu_rec, rec_every: int, snap, snap_steps, step: int):
@@ -366,17 +381,15 @@ def compute(sim, rec_every: int, snap_steps: np.ndarray) -> SharedPrefix | None:
         r = sh.reach
         lo, hi = bl.numpy().astype(np.float64) - r, bh.numpy().astype(np.float64) + r
         zc = bz.numpy()[:, 0].astype(np.float64) - r
-        cx, cv, cxc = cx.numpy(), cv.numpy(), cxc.numpy()
         wd = sh.b.wd
         return SharedPrefix(
-            steps=S, x=cx[-1].copy(), v=cv[-1].copy(), xc=cxc[-1].copy(),
+            steps=S, cp_steps=ends.astype(np.int64), cp_x=cx.numpy(), cp_v=cv.numpy(), cp_xc=cxc.numpy(),
+            cp_lo=lo, cp_hi=hi, cp_zc=zc,
             mu_rec=wd.mu_rec.numpy()[0].copy() if rec_every else None,
             snap=wd.snap.numpy()[0].copy() if len(snap_steps) else None,
-            lo=lo.min(axis=0), hi=hi.max(axis=0), zc_min=float(zc.min()), reach=sh.reach, speed_cap=sh.cap,
-            bound_radius=float(sh.b.m.bound_radius),
-            contact_on=bool(cfg.contact.enabled), open_offset=cfg.mission.open_offset,
-            rec_every=rec_every, snap_steps=np.asarray(snap_steps, np.int64),
-            cp_steps=ends.astype(np.int64), cp_x=cx, cp_v=cv, cp_xc=cxc, cp_lo=lo, cp_hi=hi, cp_zc=zc)
+            snap_steps=np.asarray(snap_steps, np.int64), rec_every=rec_every, reach=sh.reach,
+            speed_cap=sh.cap, bound_radius=float(sh.b.m.bound_radius), contact_on=bool(cfg.contact.enabled),
+            open_offset=cfg.mission.open_offset)
     return None
 
 

@@ -152,21 +152,14 @@ class Simulator:
         """(the prefix or None, seconds this call spent computing it: 0 when kept from before)."""
         if not self.cfg.integrator.shared_prefix:
             return None, 0.0
-        key = (rec_every, tuple(snap_steps.tolist()))
-        if key in self._prefixes:
-            return self._prefixes[key], 0.0
-        t0 = time.perf_counter()
-        self._prefixes[key] = _prefix.compute(self, rec_every, snap_steps)
-        return self._prefixes[key], time.perf_counter() - t0
+        return _kept(self._prefixes, (rec_every, tuple(snap_steps.tolist())),
+                     lambda: _prefix.compute(self, rec_every, snap_steps))
 
     def _trunk(self, prefix, rec_every: int, snap_steps: np.ndarray, controls: np.ndarray):
         """(the trunk of ``controls`` or None, seconds this call spent computing it)."""
         key = (rec_every, tuple(snap_steps.tolist()), tuple(np.asarray(controls, float).tolist()))
-        if key in self._trunks:
-            return self._trunks[key], 0.0
-        t0 = time.perf_counter()
-        self._trunks[key] = _prefix.compute_trunk(self, prefix, rec_every, snap_steps, controls)
-        return self._trunks[key], time.perf_counter() - t0
+        return _kept(self._trunks, key,
+                     lambda: _prefix.compute_trunk(self, prefix, rec_every, snap_steps, controls))
 
     def forget_prefix(self) -> None:
         """Drop the kept shared prefixes and trunks (the next run computes its own: benchmarks time it)."""
@@ -422,7 +415,7 @@ class Simulator:
         timing = {"step_s": 0.0, "score_s": 0.0, "steps": 0}
         # on a GPU the host scores the worlds that have finished while the device steps the others
         pool = self.hull_pool()
-        scorer = ThreadPoolExecutor(max_workers=1) if self.device != "cpu" and pool is None else None
+        scorer = pool or (_hullpool.HullThread() if self.device != "cpu" else None)
 
         def lane(k):
             t0 = time.perf_counter()
@@ -455,13 +448,13 @@ class Simulator:
                 frozen = b.frozen()  # one read of the phases per launch, for both uses
                 if frozen.all():
                     break
-                if scorer is not None or pool is not None:
-                    b.prescore(pool or scorer, frozen)
+                if scorer is not None:
+                    b.prescore(scorer, frozen)
             t1 = time.perf_counter()
             if bar is not None:
                 with bar_lock:
                     bar.update(max(0, max_steps - b.steps))
-            r = b.results(keep_final, pool).take(np.argsort(order))
+            r = b.results(keep_final, scorer).take(np.argsort(order))
             with bar_lock:
                 timing["step_s"] = max(timing["step_s"], t1 - t0)
                 timing["score_s"] = max(timing["score_s"], time.perf_counter() - t1)
@@ -475,8 +468,8 @@ class Simulator:
                 with ThreadPoolExecutor(max_workers=nlanes) as ex:
                     parts = list(ex.map(lane, range(nlanes)))
         finally:
-            if scorer is not None:
-                scorer.shutdown(wait=True, cancel_futures=True)
+            if scorer is not None and scorer is not pool:
+                scorer.close()
         if bar is not None:
             bar.close()
         res = Results.concatenate(parts)
@@ -490,6 +483,15 @@ class Simulator:
                          "trunk_steps": int((join[at_on] - on_step).sum()),
                          "shared_steps": int(join.sum()), "shared_world_steps": shared_world})
         return res
+
+
+def _kept(cache: dict, key, compute):
+    """(cache[key], seconds this call spent computing it), computed by ``compute()`` on first use."""
+    if key in cache:
+        return cache[key], 0.0
+    t0 = time.perf_counter()
+    cache[key] = compute()
+    return cache[key], time.perf_counter() - t0
 
 
 class Batch:
@@ -584,12 +586,12 @@ class Batch:
         """Every world is frozen."""
         return bool(self.frozen().all())
 
-    def prescore(self, executor, frozen: np.ndarray | None = None) -> None:
+    def prescore(self, scorer, frozen: np.ndarray | None = None) -> None:
         """Start the convex hulls of the worlds frozen since the last call (their state is final) on
-        ``executor`` (an Executor, or a ``HullPool``: one job per worker), in groups of at least a
-        tenth of the batch or, towards the end, as many as are still running (so that few hulls are
-        left for after the last step); each group copies its worlds' positions back. ``results()``
-        then waits for them instead of computing them. ``frozen``: ``frozen()`` if just read."""
+        ``scorer`` (a ``hullpool.HullPool`` or ``HullThread``), in groups of at least a tenth of the
+        batch or, towards the end, as many as are still running (so that few hulls are left for after
+        the last step); each group copies its worlds' positions back. ``results()`` then waits for them
+        instead of computing them. ``frozen``: ``frozen()`` if just read."""
         frozen = self.frozen() if frozen is None else frozen
         new = frozen & ~self._prescored
         if new.sum() < max(1, min(self.n // 10, int((~frozen).sum()))):
@@ -598,10 +600,7 @@ class Batch:
         rows = wp.indexedarray(self.a.x, [wp.array(idx.astype(np.int32), dtype=int, device=self.device)])
         knots = rows.numpy()[:, : self.sim.model.n_knots].astype(np.float64)
         self._prescored[idx] = True
-        if isinstance(executor, _hullpool.HullPool):
-            self._hull_jobs += [(idx[sl], job) for sl, job in executor.map(knots)]
-        else:
-            self._hull_jobs.append((idx, executor.submit(hulls, knots, 1)))
+        self._hull_jobs += [(idx[sl], job) for sl, job in scorer.map(knots)]
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Latest node positions and velocities, (n, n_nodes, 3) float32 (copies: on the CPU Warp's
@@ -648,9 +647,9 @@ class Batch:
             "step", "phase", "status", "open_step", "close_step", "end_step", "bad", "quat", "omega",
             "seg_rest0", "seg_rest", "locked", "lock_rest")}
 
-    def results(self, keep_final: bool = False, pool: _hullpool.HullPool | None = None) -> Results:
-        """Score the worlds as they stand (call once every world is frozen); ``pool``: hull workers for
-        the hulls not computed yet (``prescore``)."""
+    def results(self, keep_final: bool = False, scorer=None) -> Results:
+        """Score the worlds as they stand (call once every world is frozen); ``scorer``: where the hulls
+        not computed yet (``prescore``) are computed (else here)."""
         sim, wd = self.sim, self.wd
         cfg, nm = sim.cfg, sim.model
         dt = cfg.integrator.dt
@@ -672,8 +671,8 @@ class Batch:
         rest = ~self._prescored
         pts = np.where(ok[rest, None, None], knots[rest], np.nan)
         jobs = list(self._hull_jobs)  # prescore(): the hulls of worlds that finished early
-        if pool is not None and rest.sum() >= 8:
-            jobs += [(np.flatnonzero(rest)[sl], job) for sl, job in pool.map(pts)]
+        if scorer is not None and rest.sum() >= 8:
+            jobs += [(np.flatnonzero(rest)[sl], job) for sl, job in scorer.map(pts)]
         else:
             vol[rest], area[rest] = hulls(pts)
         for idx, job in jobs:
