@@ -91,17 +91,6 @@ def contact_force(
     return f
 
 
-@wp.func
-def may_reach(x: wp.vec3, center: wp.vec3, rot: wp.mat33, node_radius: float, cyl_radius: float,
-              cyl_half: float, margin: float):
-    """Whether a sphere at x is within ``margin`` of passing ``contact_force``'s body-frame reject (a
-    hint for the fused kernel's contact lanes, which keep their list for many steps; it decides no
-    force)."""
-    pb = wp.transpose(rot) @ (x - center)
-    reach_r = cyl_radius + node_radius + margin
-    return pb[0] * pb[0] + pb[1] * pb[1] < reach_r * reach_r and wp.abs(pb[2]) < cyl_half + node_radius + margin
-
-
 @wp.kernel
 def sdf_kernel(
     points: wp.array(dtype=wp.vec3),

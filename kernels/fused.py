@@ -44,12 +44,10 @@ CUDA build uses approximate float32 sqrt and division instead.
 from __future__ import annotations
 
 import functools
-import os
 
 import warp as wp
 
 from .closing import segment_law_d, segment_update
-from .contact import may_reach
 from .integrate import contact_term, euler_scaled, near_target, tether_force
 from .target import pose_f32, rotation_step
 from .threads import link_force
@@ -75,10 +73,6 @@ NODES_PER_THREAD = 1
 POSE_CHUNK = 64  # steps of target pose read into shared memory at once (at most threads / 2)
 TETHER_LANE = 32  # the lane (of the second extra warp) that evaluates the main tether
 PHASE_LANE = N_ANCHORS + 1  # the world lane that publishes the step's phase
-# lanes of the contact warp (0: none; nodes compute their own contact): each evaluates the contact of
-# one listed node in the step's first half
-CONTACT_LANES = int(os.environ.get("WARPNET_CONTACT_LANES", "32"))
-LIST_MARGIN = 0.1  # m: a node this close to passing contact's body-frame reject is listed (a hint)
 
 
 @wp.func
@@ -122,29 +116,21 @@ def attitude_ahead(m: ModelData, wd: WorldData, att: Attitude, n_steps: int):
             q, om = rotation_step(q, om, m.euler_coef, m.dt64)
 
 
-def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
-    """The fused rollout kernel (``_fused_kernel``) with the contact warp of ``CONTACT_LANES`` lanes
-    where ``npt`` allows one (``contact_lanes``)."""
-    return _fused_kernel(n_nodes, npt, fast_math, contact_lanes(npt))
-
-
 @functools.cache
-def _fused_kernel(n_nodes: int, npt: int, fast_math: bool, cw: int):
+def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
     """The fused rollout kernel for nets of ``n_nodes`` nodes whose links have a lane assignment
     (model._lanes), ``npt`` nodes per thread (all compile-time: the tile sizes and the unrolled
     loops). The launch bounds (block, 1) let ptxas use every register one block per SM leaves.
     ``fast_math``: CUDA's approximate float32 sqrt and division (IntegratorConfig.fast_math)."""
     tn = node_threads(n_nodes, npt)  # thread t owns nodes t, t + tn, ..., t + (npt - 1) tn
-    # cw: the contact lanes (at most a warp; 0: no contact warp)
-    threads = tn + 64 + (32 if cw else 0)  # the node warps, the world, tether and contact warps
-    wl0 = tn  # the world warp, then the tether warp, then the contact warp: the warps that own no node
+    threads = tn + 64  # the node warps, the world warp and the tether warp
+    wl0 = tn  # the world warp, then the tether warp: the two warps that own no node
     rows = npt * tn  # state tile rows (nodes, padded)
-    frows = rows + 65 + (32 if cw else 0)  # force tile rows: a node's, an extra lane's, a zero row
+    frows = rows + 65  # force tile rows: one per node, one per lane of the two extra warps, a zero row
     zero_row = frows - 1  # never written: the incoming force of a padding lane
     seg_row = rows  # + s: the force of closing segment s on its first anchor (world lane s)
     teth_row = rows + TETHER_LANE  # the tether's force on its node
     phase_row = rows + PHASE_LANE  # the step's phase and whether the world stops here
-    crow = rows + 64  # + l: the contact force on the node of contact lane l
     mat = wp.types.matrix(shape=(npt, 3), dtype=float)
     ivec = wp.types.vector(length=npt, dtype=int)
     fvec = wp.types.vector(length=npt, dtype=float)
@@ -161,7 +147,6 @@ def _fused_kernel(n_nodes: int, npt: int, fast_math: bool, cw: int):
         node = t < wl0  # a node thread (else one of the two extra warps)
         world = t >= wl0 and t < wl0 + 32  # the world warp
         lane = t - wl0
-        cwarp = t >= wl0 + 64  # the contact warp
         phase = wd.phase[w]
         if phase == PHASE_DONE:
             # a DONE world (reference-path handoff): its state is final in this buffer
@@ -255,11 +240,6 @@ def _fused_kernel(n_nodes: int, npt: int, fast_math: bool, cw: int):
                             wd.snap[w, ks, j] = xr
             wp.tile_scatter_masked(tile, 0, wp.min(j, rows - 1),
                                    vec6(xr[0], xr[1], xr[2], vr[0], vr[1], vr[2]), j < n_nodes and node)
-        # the contact lanes' list (POSE_CHUNK steps at a time): node cidx for contact lane l, and the
-        # lane cs of this thread's node (-1: not listed, the node evaluates its own contact)
-        clist = wp.tile_zeros(shape=(wp.static(max(cw, 1)),), dtype=int, storage="shared")
-        cs = int(-1)  # noqa: UP018
-        cidx = int(-1)  # noqa: UP018
         cur = int(0)  # noqa: UP018 (the tile buffer holding the current state)
         for k in range(n_steps):
             b = k % 2
@@ -271,30 +251,6 @@ def _fused_kernel(n_nodes: int, npt: int, fast_math: bool, cw: int):
                 if t < prows:
                     pv = att.pose[wp.min(k + t / 2, n_steps), t % 2, w]
                 wp.tile_scatter_masked(ptile, wp.min(t, prows - 1), pv, t < prows)
-                if wp.static(cw > 0):
-                    # the list: the nodes near passing contact's body-frame reject at this step, the
-                    # first cw of them in node order (a hint only: the force a node gets is the same
-                    # function of the same state whichever thread evaluates it)
-                    flag = int(0)  # noqa: UP018
-                    if node and t < n_nodes:
-                        pl = tile[b, t]
-                        xl = _x(pl)
-                        if near_target(m, xl, center):
-                            pla = ptile[0]
-                            plb = ptile[1]
-                            rot_l = wp.mat33(pla[0], pla[1], pla[2], pla[3], pla[4], pla[5], plb[0], plb[1], plb[2])
-                            if may_reach(xl, center, rot_l, m.radius[t], m.cyl_radius, m.cyl_half, LIST_MARGIN):
-                                flag = 1
-                    flags = wp.tile(flag)
-                    pos = wp.untile(wp.tile_scan_exclusive(flags))
-                    cnt = wp.tile_sum(flags)[0]
-                    wp.tile_scatter_masked(clist, wp.min(pos, cw - 1), t, flag != 0 and pos < cw)
-                    cs = -1
-                    if flag != 0 and pos < cw:
-                        cs = pos
-                    cidx = -1
-                    if cwarp and lane - 64 < wp.min(cnt, cw):
-                        cidx = clist[lane - 64]
             fo = vown()
             if world:
                 # the phase machine on the MU rows (the MU heights only while a trigger plane can fire),
@@ -342,18 +298,6 @@ def _fused_kernel(n_nodes: int, npt: int, fast_math: bool, cw: int):
                 fo[0] = ft[0]
                 fo[1] = ft[1]
                 fo[2] = ft[2]
-            if cidx >= 0:
-                # a contact lane: the contact force on its listed node (``contact_term``, as below)
-                pc = tile[b, cidx]
-                xcn = _x(pc)
-                if near_target(m, xcn, center):
-                    pca = ptile[2 * kp]
-                    pcb = ptile[2 * kp + 1]
-                    rot_c = wp.mat33(pca[0], pca[1], pca[2], pca[3], pca[4], pca[5], pcb[0], pcb[1], pcb[2])
-                    fc = contact_term(m, cidx, xcn, _v(pc), center, rot_c, wp.vec3(pcb[3], pcb[4], pcb[5]))
-                    fo[0] = fc[0]
-                    fo[1] = fc[1]
-                    fo[2] = fc[2]
             # each link once, by its owner (model._lanes): the forces of a node's two lanes
             for r in range(npt):
                 j = t + r * tn
@@ -396,14 +340,10 @@ def _fused_kernel(n_nodes: int, npt: int, fast_math: bool, cw: int):
                     if j >= m.n_knots:
                         f = f + thrust_force(phase, utile[j - m.n_knots])
                     if near_target(m, xj, center):
-                        if cs >= 0:  # evaluated by contact lane cs in the first half
-                            cf = ftile[crow + cs]
-                            f = f + wp.vec3(cf[0], cf[1], cf[2])
-                        else:
-                            pa = ptile[2 * kp]
-                            pb = ptile[2 * kp + 1]
-                            rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
-                            f = f + contact_term(m, j, xj, vj, center, rot_n, wp.vec3(pb[3], pb[4], pb[5]))
+                        pa = ptile[2 * kp]
+                        pb = ptile[2 * kp + 1]
+                        rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
+                        f = f + contact_term(m, j, xj, vj, center, rot_n, wp.vec3(pb[3], pb[4], pb[5]))
                     # the lanes in the reference kernels' slot order (own lanes, then incoming lanes):
                     # an incoming link's force is the negated force its owner evaluated, bit for bit
                     # the force evaluated from j's side; a padding lane adds a zero force (the sum is
@@ -476,15 +416,9 @@ def node_threads(n_nodes: int, npt: int) -> int:
     return 32 * ((n_nodes + 32 * npt - 1) // (32 * npt))
 
 
-def contact_lanes(npt: int) -> int:
-    """The contact lanes of the fused kernel at ``npt`` nodes per thread: CONTACT_LANES (at most 32) at
-    one node per thread, else 0 (no contact warp)."""
-    return min(CONTACT_LANES, 32) if npt == 1 else 0
-
-
 def block_dim(n_nodes: int, npt: int = 1) -> int:
-    """Threads per block: the node-owning warps, the world warp, the tether warp and the contact warp."""
-    return node_threads(n_nodes, npt) + 64 + (32 if contact_lanes(npt) else 0)
+    """Threads per block: the node-owning warps, the world warp and the tether warp."""
+    return node_threads(n_nodes, npt) + 64
 
 
 def attitude_buffers(nworld: int, n_steps: int, device) -> Attitude:

@@ -123,17 +123,11 @@ def test_fused_diverged_world_is_flagged_and_isolated(cpu_blocks):
     np.testing.assert_array_equal(ra.final_positions[[0, 2]], rb.final_positions[[0, 2]])
 
 
-@pytest.mark.parametrize("npt,lanes", [(1, 32), (1, 4), (1, 0), (2, 32), (3, 32)])
-def test_fused_contact_reproduces_reference_kernels(cpu_blocks, monkeypatch, npt, lanes):
+@pytest.mark.parametrize("npt", [1, 2, 3])
+def test_fused_contact_reproduces_reference_kernels(cpu_blocks, npt):
     # Contact, friction against the spinning surface and the attitude rows of the fused kernel: the
     # 11 x 11 net is placed flat 5 cm above the top cap of an upright target (Euler angles 0, spin
     # about the axis) and falls onto it at 1 m/s; after 0.3 s both kernel sets must agree bit for bit.
-    # At one node per thread the contact warp evaluates the listed nodes' contact (32 lanes: every
-    # node on the cap; 4: fewer than the nodes on the cap, the others evaluate their own; 0: no
-    # contact warp); at 2-3 there is none.
-    from kernels import fused
-
-    monkeypatch.setattr(fused, "CONTACT_LANES", lanes)
     cfg = warpnet.small().replace(net={"n_side": 11, "side_length": 10.0})
     scen = random_scenarios(2, seed=8)
     scen[:, 3:6] = 0.0
@@ -158,8 +152,6 @@ def test_fused_contact_reproduces_reference_kernels(cpu_blocks, monkeypatch, npt
     # contact acted: the knots over the cap (radius 1.95 m) were stopped, not only slowed by threads
     over = np.linalg.norm(xa[:, :121, :2] - scen[:, None, :2], axis=-1) < 1.5
     assert np.all(va[:, :121, 2][over] > -0.5)
-    # more nodes on the cap than 4 lanes: the list overflows there
-    assert (over.sum(axis=1) > 4).all()
 
 
 def test_warmup_loads_the_modules_the_launches_use(cpu_blocks):
