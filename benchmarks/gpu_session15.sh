@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Session 15 on one GPU (results: benchmarks/results/<card>_session15/).
-#   a: (run on an H200; the contact warp was removed after it, NOTES item 45: the kernel of that run
-#      is not in the tree) the contact warp (WARPNET_CONTACT_LANES=32) against none (0): parity, whole
+#   a: (run on an H200; the contact warp was removed after it, NOTES item 45: its kernel is commit
+#      670473f) the contact warp (WARPNET_CONTACT_LANES=32) against none (0): parity, whole
 #      captures of 2,500 A-B-A-B, one hull thread instead of the workers (WARPNET_HULL_WORKERS=0:
 #      prefix_s), the 2,500-run study with and without; launch parts; $OUT/../gpu15a.tgz
 #   (parts b, m and c timed commit 4d60ba9's host changes: the phases read one launch behind and the
