@@ -6,13 +6,7 @@
 #      whole captures of 2,500 without the prefix, with it, and without it again (A-B-A)
 #   d: the 2,500-run study with and without the prefix, the PPO batch and the 20,000-run study
 #   ad: the figures of a and d in one call, the most wanted first
-set -u
-export PYTHONUNBUFFERED=1
-OUT=${OUT:-runs/gpu12}; mkdir -p "$OUT"; export OUT
-nvidia-smi -L | tee "$OUT/card.txt"
-export PYTHONPATH=/tmp/site:$PWD
-q() { grep -v -i "warn" | grep -v "^Module\|^Warp" ; }
-B="python3 -m benchmarks --device cuda:0"
+. "$(dirname "$0")/gpu_common.sh" 12
 # rollout NAME PREFIX(0|1): whole captures of 2,500 worlds
 rollout() { echo "$1 shared_prefix=$2"; WARPNET_SHARED_PREFIX=$2 BENCH_SIZES=2500 timeout 200 $B -k rollout_reference \
   --repeats 1 --out "$OUT/$1_rollout.json" 2>&1 | q | grep "wall\|diverged\|knot"; }

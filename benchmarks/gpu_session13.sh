@@ -14,13 +14,7 @@
 #      (uq.plotjobs.MIN_CORES), whole captures of 2,500 with the scoring thread's short switch
 #      interval against Python's default 5 ms (warpnet.simulator.SWITCH_INTERVAL of commit 9efc3bd;
 #      inconclusive, removed after: NOTES item 35)
-set -u
-export PYTHONUNBUFFERED=1
-OUT=${OUT:-runs/gpu13}; mkdir -p "$OUT"; export OUT
-nvidia-smi -L | tee "$OUT/card.txt"
-export PYTHONPATH=/tmp/site:$PWD
-q() { grep -v -i "warn" | grep -v "^Module\|^Warp" ; }
-B="python3 -m benchmarks --device cuda:0"
+. "$(dirname "$0")/gpu_common.sh" 13
 # rollout NAME PREFIX(0|1) TRUNK(0|1): whole captures of 2,500 worlds
 rollout() { echo "$1 shared_prefix=$2 shared_trunk=$3"; WARPNET_SHARED_PREFIX=$2 WARPNET_SHARED_TRUNK=$3 BENCH_SIZES=2500 \
   timeout 200 $B -k rollout_reference --repeats 1 --out "$OUT/$1_rollout.json" 2>&1 | q | grep "wall\|diverged\|knot\|success"; }
