@@ -13,12 +13,13 @@ import warp as wp
 import warpnet
 from warpnet import prefix as P
 
+from .cases import _targets
+
 
 def main(device: str = "cuda:0") -> None:
     sim = warpnet.Simulator(warpnet.reference(), device=device)
     sim.warmup()
     ctrl = warpnet.SPACE.mean[9:18]
-    rows = []
     for keep in (True, False, True):
         sim.forget_prefix()
         wp.synchronize_device(sim.device)
@@ -35,10 +36,8 @@ def main(device: str = "cuda:0") -> None:
             P.SAMPLE_KEEP = saved
         wp.synchronize_device(sim.device)
         t2 = time.perf_counter()
-        targets = warpnet.SPACE.from_unit(np.random.default_rng(2025).random((2500, 18)))[:, :3]
-        d = tr.depth(targets)
+        d = tr.depth(_targets(2500)[:, :3])  # the benchmark's 2,500 targets (rollout_reference)
         t3 = time.perf_counter()
-        rows.append((keep, t1 - t0, t2 - t1, t3 - t2, float(d.mean())))
         print(f"keep samples {keep}: prefix {t1 - t0:.3f} s, trunk {t2 - t1:.3f} s, depth {t3 - t2:.4f} s, "
               f"mean depth {d.mean():.2f} stretches", flush=True)
 
