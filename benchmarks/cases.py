@@ -625,7 +625,10 @@ def contact_warps(rec, device, repeats, quick):
     runs each stage of the contact test, by phase: inside the target's bounding sphere, past the
     body-frame reject, in penetration (the reference kernels on 8 whole Fixed-Control captures from
     t = 0, sampled every 200 steps)."""
+    import warp as wp
+
     import warpnet
+    from kernels import contact as _contact
     from kernels.types import PHASE_CLOSING, PHASE_DONE, PHASE_THRUST
 
     sim = _sim(device, kernel="reference", shared_prefix=False, shared_trunk=False)
@@ -636,6 +639,12 @@ def contact_warps(rec, device, repeats, quick):
     b = sim.batch(sim.scenarios(_targets(n), controller=warpnet.FixedControl()))
     nn = sim.model.n_nodes
     warps = -(-nn // 32)
+
+    def sdf(pb):  # the kernels' signed distance (kernels.contact.cylinder_sdf) of body-frame points
+        d, g = (wp.empty(len(pb), dtype=t, device=sim.device) for t in (float, wp.vec3))
+        wp.launch(_contact.sdf_kernel, dim=len(pb), inputs=[
+            wp.array(pb.astype(np.float32), dtype=wp.vec3, device=sim.device), R, H, d, g], device=sim.device)
+        return d.numpy().copy()
 
     def count(mask):  # warps with a node in mask, nodes in mask
         pad = np.zeros(warps * 32, bool)
@@ -655,9 +664,7 @@ def contact_warps(rec, device, repeats, quick):
             pb = r @ rot[w]  # body frame: R^T r
             reach = (sphere & (pb[:, 0] ** 2 + pb[:, 1] ** 2 < (R + rad + 1e-3) ** 2)
                      & (np.abs(pb[:, 2]) < H + rad + 1e-3))
-            a, z = np.hypot(pb[:, 0], pb[:, 1]) - R, np.abs(pb[:, 2]) - H
-            sdf = np.where((a > 0) & (z > 0), np.hypot(a, z), np.maximum(a, z))
-            stats[int(ph[w])].append([*count(sphere), *count(reach), *count(reach & (rad - sdf > 0))])
+            stats[int(ph[w])].append([*count(sphere), *count(reach), *count(reach & (rad - sdf(pb) > 0))])
     for phase, rows in stats.items():
         m = np.asarray(rows, float).mean(axis=0)
         cfg = {"n": n, "warps": warps, "samples": len(rows), "phase": int(phase)}
