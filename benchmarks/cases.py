@@ -564,8 +564,9 @@ def scaling(rec, device, repeats, quick):
 @benchmark("launch_parts", devices=("cuda",))
 def launch_parts(rec, device, repeats, quick):
     """Where a fused launch's time goes at 2,500 worlds (from the thrust-on state of the shared prefix):
-    the attitude-ahead kernel alone, the fused kernel alone, both, and the host loop of a run
-    (``advance`` then a read of the phases); and the shared prefix and trunk, each timed apart."""
+    the attitude-ahead kernel alone, the fused kernel alone, and the host loop of a run (``advance``,
+    which overlaps the attitude ahead with the launch before on a second stream, then a read of the
+    phases); and the shared prefix and trunk, each timed apart."""
     import warp as wp
 
     from kernels import fused as _fused
@@ -598,13 +599,15 @@ def launch_parts(rec, device, repeats, quick):
         wp.synchronize_device(sim.device)
         return (time.perf_counter() - t) / reps
 
-    def att():
-        wp.launch(_fused.attitude_ahead, dim=n, inputs=[b.m, b.wd, b._att, K], device=b.device,
+    buf = b._atts[0]
+
+    def att():  # on the batch's stream, alone (a run overlaps it with the launch before: Batch._attitude)
+        wp.launch(_fused.attitude_ahead, dim=n, inputs=[b.m, b.wd, buf, 0, 1, buf, K, n], device=b.device,
                   block_dim=world_block(b.device))
 
     def fused():
         kernel = _fused.fused_kernel(nn, b._npt, sim.cfg.integrator.fast_math)
-        wp.launch_tiled(kernel, dim=[n], inputs=[b.m, b.wd, b.a, b._att, K],
+        wp.launch_tiled(kernel, dim=[n], inputs=[b.m, b.wd, b.a, buf, K],
                         block_dim=_fused.block_dim(nn, b._npt), device=b.device)
 
     def loop():

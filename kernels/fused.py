@@ -62,7 +62,6 @@ from .types import (
     ModelData,
     State,
     WorldData,
-    world_block,
 )
 
 vec6 = wp.types.vector(length=6, dtype=float)
@@ -98,14 +97,25 @@ class Attitude:
 
 
 @wp.kernel(enable_backward=False)
-def attitude_ahead(m: ModelData, wd: WorldData, att: Attitude, n_steps: int):
+def attitude_ahead(m: ModelData, wd: WorldData, src: Attitude, n_src: int, from_wd: int, att: Attitude,
+                   n_steps: int, active: int):
     """The target attitude of world w for its next n_steps steps: exactly the sequence of poses and
-    RK4 states that ``triggers.world_update`` produces step by step on the reference path."""
+    RK4 states that ``triggers.world_update`` produces step by step on the reference path. It starts
+    from wd (from_wd = 1) or from the end (step n_src) of the previous launch's buffer ``src``, so that
+    on a GPU it can run on a second stream while that launch runs (``Batch._attitude``). A row that is
+    not launched (w >= active: waiting to join) has wd.quat, wd.omega advanced to the end, as
+    ``prefix.attitude_advance`` does."""
     w = wp.tid()
     if wd.phase[w] >= PHASE_DONE:
         return
-    q = wd.quat[w]
-    om = wd.omega[w]
+    q = wp.quatd()
+    om = wp.vec3d()
+    if from_wd != 0:
+        q = wd.quat[w]
+        om = wd.omega[w]
+    else:
+        q = src.quat[n_src, w]
+        om = src.omega[n_src, w]
     for k in range(n_steps + 1):
         rot, spin = pose_f32(q, om)
         att.pose[k, 0, w] = vec6(rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2])
@@ -114,6 +124,9 @@ def attitude_ahead(m: ModelData, wd: WorldData, att: Attitude, n_steps: int):
         att.omega[k, w] = om
         if k < n_steps:
             q, om = rotation_step(q, om, m.euler_coef, m.dt64)
+    if w >= active:
+        wd.quat[w] = q
+        wd.omega[w] = om
 
 
 @functools.cache
@@ -445,13 +458,9 @@ def launch_spans(step: int, n_steps: int, per_launch: int, rec_every: int,
 
 
 def launch_fused(m, wd, s, att: Attitude, nworld: int, n_nodes: int, n_steps: int, npt: int, device,
-                 fast_math: bool = False, pose: bool = True):
-    """n_steps (at most the attitude buffers' length) of every world: the attitude ahead (unless
-    ``pose`` is off: worlds with contact off, whose attitude nothing reads), then one fused launch (one
-    block per world)."""
-    if pose:
-        wp.launch(attitude_ahead, dim=nworld, inputs=[m, wd, att, n_steps], device=device,
-                  block_dim=world_block(device))
+                 fast_math: bool = False):
+    """n_steps (at most the attitude buffers' length, which ``attitude_ahead`` has filled) of every
+    world in one fused launch (one block per world)."""
     kernel = fused_kernel(n_nodes, npt, fast_math)
     wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, att, n_steps], block_dim=block_dim(n_nodes, npt),
                     device=device)

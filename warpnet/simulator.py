@@ -431,6 +431,7 @@ class Simulator:
                 if bar is not None:
                     with bar_lock:
                         bar.update(b.steps)
+            last = None  # the phases after the launch before the last one issued
             while b.steps < max_steps:
                 # the rows that leave the shared trajectory here join the batch
                 while b.active < b.n and js[b.active] == b.steps:
@@ -445,7 +446,14 @@ class Simulator:
                 if bar is not None:
                     with bar_lock:
                         bar.update(n_adv)
-                frozen = b.frozen()  # one read of the phases per launch, for both uses
+                # one read of the phases per launch, for both uses, one launch behind: the device
+                # runs the launch just issued while the host waits for the one before and scores
+                # (a frozen world stays frozen, so at worst one launch of frozen worlds is issued)
+                now = b.phases_later()
+                frozen = None if last is None else last() == _types.PHASE_FROZEN
+                last = now
+                if frozen is None:
+                    continue
                 if frozen.all():
                     break
                 if scorer is not None:
@@ -517,12 +525,21 @@ class Batch:
         self.active = self.n  # rows [0, active) are stepped; the others wait to join (warpnet.prefix.Trunk)
         self._graphs: dict = {}
         self.fused = sim.kernel == "fused"
-        self._att = None  # the fused kernel's attitude-ahead buffers (allocated on first use)
+        # the fused kernel's attitude-ahead buffers (allocated on first use; _attitude): the next one to
+        # fill, the steps of the last one filled (None: start from wd.quat) and, on a GPU, the second
+        # stream and the events after the launches that read each
+        self._atts = None
+        self._att_slot = 0
+        self._att_from = None
+        self._side = None
+        self._att_read = [None, None]
         # whether the targets' attitude is stepped: not for the shared world of warpnet.prefix (contact
         # off, its target out of reach), whose fused launches then skip the attitude ahead
         self.pose = True
         self._npt = sim._nodes_per_thread() if self.fused else 1
         self._prescored = np.zeros(self.n, dtype=bool)  # worlds whose hull prescore() has started
+        self._phase_host = None  # pinned buffers of phases_later()
+        self._phase_slot = 0
         self._hull_jobs: list = []
         if self._npt == 0:
             raise ValueError(f"integrator.kernel = 'fused': a net of {sim.model.n_nodes} nodes does not fit "
@@ -544,11 +561,11 @@ class Batch:
         nn = self.sim.model.n_nodes
         if self.fused:
             K = self.sim.cfg.integrator.steps_per_launch
-            if self._att is None:
-                self._att = _fused.attitude_buffers(self.n, K, self.device)
             for lo, hi in _fused.launch_spans(self.steps, n_steps, K, self.rec_every, self._snap_steps):
-                _fused.launch_fused(self.m, self.wd, self.a, self._att, self.active, nn, hi - lo, self._npt,
-                                    self.device, self.sim.cfg.integrator.fast_math, self.pose)
+                att = self._attitude(hi - lo)
+                _fused.launch_fused(self.m, self.wd, self.a, att, self.active, nn, hi - lo, self._npt,
+                                    self.device, self.sim.cfg.integrator.fast_math)
+                self._attitude_used(hi - lo)
         elif self.device == "cpu":
             _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.active, n_steps, self.device)
             if n_steps % 2:
@@ -560,11 +577,56 @@ class Batch:
             for _ in range(n_steps % K):
                 _integrate.launch_step(self.m, self.wd, self.a, self.b, self.active, nn, self.device)
                 self.a, self.b = self.b, self.a
-        if self.active < self.n and self.pose:  # the rows waiting to join: their attitude keeps in step
+        if self.active < self.n and self.pose and not self.fused:  # the rows waiting to join: their
+            # attitude keeps in step (the fused path's attitude_ahead advances them)
             wp.launch(_kprefix.attitude_advance, dim=self.n - self.active,
                       inputs=[self.m, self.wd, self.active, n_steps], device=self.device,
                       block_dim=_types.world_block(self.device))
         self.steps += n_steps
+
+    def _attitude(self, n_steps: int) -> _fused.Attitude:
+        """The target attitude of every world for the next fused launch of n_steps steps
+        (``attitude_ahead``, into the one of two buffers that the launch before the last read). It
+        goes on from the last launch's buffer, so that on a GPU it runs on a second stream while that
+        launch runs. The shared world (``pose`` off: contact off) gets a buffer nothing reads."""
+        if self._atts is None:
+            K = self.sim.cfg.integrator.steps_per_launch
+            self._atts = [_fused.attitude_buffers(self.n, K, self.device)
+                          for _ in range(2 if self.pose else 1)]
+        if not self.pose:
+            return self._atts[0]
+        d = self._att_slot
+        src, dst = self._atts[1 - d], self._atts[d]
+        from_wd = self._att_from is None
+        args = [self.m, self.wd, src, 0 if from_wd else self._att_from, int(from_wd), dst, n_steps,
+                self.active]
+        block = _types.world_block(self.device)
+        if self.device == "cpu":
+            wp.launch(_fused.attitude_ahead, dim=self.n, inputs=args, device=self.device, block_dim=block)
+            return dst
+        main = wp.get_stream(self.device)
+        if self._side is None:
+            self._side = wp.Stream(self.device)
+        # dst was last read by the launch before the last one (long done by now); the first launches
+        # and those after a change of the worlds' attitude by the host wait for all of this stream
+        if from_wd or self._att_read[d] is None:
+            self._side.wait_stream(main)
+        else:
+            self._side.wait_event(self._att_read[d])
+        wp.launch(_fused.attitude_ahead, dim=self.n, inputs=args, device=self.device, block_dim=block,
+                  stream=self._side)
+        main.wait_event(self._side.record_event())
+        return dst
+
+    def _attitude_used(self, n_steps: int) -> None:
+        """The fused launch of n_steps that reads the buffer ``_attitude`` returned has been issued."""
+        if not self.pose:
+            return
+        d = self._att_slot
+        if self.device != "cpu":
+            self._att_read[d] = wp.get_stream(self.device).record_event()
+        self._att_from = n_steps
+        self._att_slot = 1 - d
 
     def _graph(self, K: int):
         key = (id(self.a.x), K, self.active)
@@ -581,6 +643,26 @@ class Batch:
     def frozen(self) -> np.ndarray:
         """Which worlds are frozen (finished: their state is final), (n,) bool."""
         return self.wd.phase.numpy() == _types.PHASE_FROZEN
+
+    def phases_later(self):
+        """The worlds' phases after the launches issued so far, read without waiting for them: a
+        function that returns them as (n,) int32 (on a GPU it waits for those launches only, not for
+        any issued after this call)."""
+        if self.device == "cpu":  # the launches have run
+            ph = self.wd.phase.numpy().copy()
+            return lambda: ph
+        if self._phase_host is None:
+            self._phase_host = [wp.empty(self.n, dtype=int, device="cpu", pinned=True) for _ in range(2)]
+        # two host buffers: the one returned here is not written again before the next call's
+        host = self._phase_host[self._phase_slot]
+        self._phase_slot = 1 - self._phase_slot
+        wp.copy(host, self.wd.phase, stream=wp.get_stream(self.device))
+        ev = wp.get_stream(self.device).record_event()
+
+        def read():
+            wp.synchronize_event(ev)
+            return host.numpy().copy()
+        return read
 
     def done(self) -> bool:
         """Every world is frozen."""
@@ -632,6 +714,7 @@ class Batch:
         pairs += [(getattr(self.wd, k), getattr(src.wd, k)) for k in _types.WorldData.vars]
         lo = int(rows[0]) if len(rows) else 0
         consecutive = np.array_equal(rows, np.arange(lo, lo + len(rows)))
+        self._att_from = None  # their attitude changes: the next attitude_ahead starts from wd
         for dst, s in pairs:
             if consecutive:
                 wp.copy(dst[lo:lo + len(rows)], s)

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Session 16 on one GPU (results: benchmarks/results/<card>_session16/). The tree's host loop reads
+# the phases one launch behind and runs the attitude ahead on a second stream (NOTES item 47); the
+# baseline .devs16 is `git archive 19b4f6d` (session 15's code), carried with the call.
+#   a: parity; Nsight Compute on one fused launch of 2,500 worlds, packed net and closing phase
+#      (benchmarks/profile_launch.py): $OUT/../gpu16a.tgz
+#   b: whole captures of 2,500 A-B-A-B against the baseline; the 2,500-run study twice, and once with
+#      the baseline: $OUT/../gpu16b.tgz
+#   c: the 20,000-run study, the packed-net stepping rate, the launch parts: $OUT/../gpu16c.tgz
+. "$(dirname "$0")/gpu_common.sh" 16
+PART=${1:-a}
+NCU=$(command -v ncu || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
+prof() {  # prof PHASE: one launch under Nsight Compute (text and raw CSV pages)
+  timeout 280 "$NCU" --profile-from-start off --clock-control none -k regex:rollout_fused -c 1 --set full \
+    --import-source no python3 -m benchmarks.profile_launch --phase "$1" > "$OUT/ncu_$1.txt" 2>&1
+  tail -3 "$OUT/ncu_$1.txt"
+  grep -i "Duration\|Issue Slots Busy\|Executed Ipc Active\|Shared.*Wavefronts\|Bank\|Stall\|Warp Cycles Per Issued\|No Eligible\|Registers Per\|Achieved Occupancy" "$OUT/ncu_$1.txt" | head -40
+}
+study_in() {  # study_in NAME TREE: the 2,500-run study with the tree's code
+  (cd "$2" && PYTHONPATH=/tmp/site:$PWD timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_$1.json" 2>&1 \
+    | q | grep "_s\["; rm -rf "$OUT"/saltelli_fixed_M500) ; }
+case "$PART" in
+  a) parity
+     echo "ncu: $NCU"; prof packed; prof closing
+     archive gpu16a ;;
+  b) rollout new; rollout base .devs16; rollout new_b; rollout base_b .devs16
+     study_in new_1 .; study_in base .devs16; study_in new_2 .
+     archive gpu16b ;;
+  c) study_all new
+     BENCH_SIZES=10000 timeout 120 $B -k steps_reference --out "$OUT/steps.json" 2>&1 | q | grep knot
+     launch_parts 3
+     archive gpu16c ;;
+esac
