@@ -64,9 +64,9 @@ def plot_sobol(result: SobolResult, path: str | Path, *, outputs: Sequence[str] 
         conf = result.analysis.get("conf_level")
         ax.set_title(f"{name}: M = {o.M}" + (f" ({o.n_excluded} blocks excluded)" if o.n_excluded else "")
                      + (f", {conf:.0%} bootstrap CI" if o.first_ci is not None else "")
-                     + (" (clipped)" if clipped else ""), fontsize=9)
+                     + (" (clipped)" if clipped else ""), fontsize=9, y=1.0)  # y: no title layout pass
         ax.set_ylabel("index")
-        ax.legend(fontsize=8)
+    axes[0].legend(fontsize=8)  # one legend: the same two series in every panel
     return _save(fig, path)
 
 
