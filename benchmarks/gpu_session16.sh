@@ -7,6 +7,10 @@
 #   b: whole captures of 2,500 A-B-A-B against the baseline; the 2,500-run study twice, and once with
 #      the baseline: $OUT/../gpu16b.tgz
 #   c: the 20,000-run study, the packed-net stepping rate, the launch parts: $OUT/../gpu16c.tgz
+#   (a-c ran the tree of commit 123886a; the study A-B was repeated twice more: gpu16d)
+#   e: v9.7 (tile reads without the index wrap): parity, the warp stall reasons of the packed-net
+#      launch, whole captures A-B-A-B and the 2,500-run study against .devs16, the packed-net rate:
+#      $OUT/../gpu16e.tgz
 . "$(dirname "$0")/gpu_common.sh" 16
 PART=${1:-a}
 NCU=$(command -v ncu || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
@@ -30,4 +34,14 @@ case "$PART" in
      BENCH_SIZES=10000 timeout 120 $B -k steps_reference --out "$OUT/steps.json" 2>&1 | q | grep knot
      launch_parts 3
      archive gpu16c ;;
+  e) parity
+     timeout 200 "$NCU" --profile-from-start off --clock-control none -k regex:rollout_fused -c 1 \
+       --section WarpStateStats --section SchedulerStats --metrics \
+       regex:smsp__average_warps_issue_stalled_.*_per_issue_active.ratio \
+       python3 -m benchmarks.profile_launch --phase packed > "$OUT/ncu_stalls_packed.txt" 2>&1
+     grep "stalled\|Issued Warp" "$OUT/ncu_stalls_packed.txt" | sort -k3 -n -r | head -14
+     rollout v97; rollout base .devs16; rollout v97_b; rollout base_b .devs16
+     study_in v97_1 .; study_in base .devs16; study_in v97_2 .
+     BENCH_SIZES=10000 timeout 120 $B -k steps_reference --out "$OUT/steps.json" 2>&1 | q | grep knot
+     archive gpu16e ;;
 esac

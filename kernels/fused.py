@@ -282,15 +282,17 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     zmax = float(0.0)  # noqa: UP018
                     if planes_needed(m, step, phase, open_step):
                         nk = m.n_knots
-                        zc, zmax = mu_planes(tile[b, nk][2], tile[b, nk + 1][2], tile[b, nk + 2][2],
-                                             tile[b, nk + 3][2])
+                        zc, zmax = mu_planes(wp.tile_extract(tile, b, nk, 2),
+                                             wp.tile_extract(tile, b, nk + 1, 2),
+                                             wp.tile_extract(tile, b, nk + 2, 2),
+                                             wp.tile_extract(tile, b, nk + 3, 2))
                     phase, status, open_step, close_step, end_step, event = phase_logic(
                         m, step, phase, status, open_step, close_step, end_step, center[2], zc, zmax)
                     if event == EVENT_END:
                         stop = 1
                 if lane < N_ANCHORS and phase == PHASE_CLOSING:
-                    pa = tile[b, sa]
-                    pb = tile[b, sb]
+                    pa = wp.tile_extract(tile, b, sa)
+                    pb = wp.tile_extract(tile, b, sb)
                     dx = _x(pb) - _x(pa)
                     dn = wp.length(dx)
                     if event == EVENT_CLOSE:
@@ -306,7 +308,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     fo[1] = float(stop)
             if lane == teth_lane and m.tether_node >= 0:
                 # the main tether on its own warp, beside the world warp
-                pt = tile[b, m.tether_node]
+                pt = wp.tile_extract(tile, b, m.tether_node)
                 ft = tether_force(m, _x(pt), _v(pt))
                 fo[0] = ft[0]
                 fo[1] = ft[1]
@@ -315,12 +317,12 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
             for r in range(npt):
                 j = t + r * tn
                 if j < n_nodes and node:
-                    pj = tile[b, j]
-                    ids = itile[j]
-                    lc = ltile[j]
-                    p0 = tile[b, ids[0]]
+                    pj = wp.tile_extract(tile, b, j)
+                    ids = wp.tile_extract(itile, j)
+                    lc = wp.tile_extract(ltile, j)
+                    p0 = wp.tile_extract(tile, b, ids[0])
                     l0 = link_force(_x(pj), _v(pj), _x(p0), _v(p0), lc[0], lc[1], lc[2])
-                    p1 = tile[b, ids[1]]
+                    p1 = wp.tile_extract(tile, b, ids[1])
                     l1 = link_force(_x(pj), _v(pj), _x(p1), _v(p1), lc[3], lc[4], lc[5])
                     fo = vown(l0[0], l0[1], l0[2], l1[0], l1[1], l1[2])
                 row = j
@@ -329,7 +331,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                 wp.tile_scatter_masked(ftile, wp.min(row, zero_row - 1), fo,
                                        (j < n_nodes and node) or (not node and r == 0))
             # what the world warp decided for this step
-            pr = ftile[phase_row]
+            pr = wp.tile_extract(ftile, phase_row)
             phase = int(pr[0])
             if pr[1] != 0.0:
                 break
@@ -340,7 +342,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
             for r in range(npt):
                 j = t + r * tn
                 if j < n_nodes and node:
-                    pj = tile[b, j]
+                    pj = wp.tile_extract(tile, b, j)
                     xj = _x(pj)
                     vj = _v(pj)
                     # local_force's terms in its order, each read from shared memory only where it
@@ -348,33 +350,33 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     # pose rows are the same for every thread: broadcast reads)
                     f = wp.vec3(0.0)
                     if j == m.tether_node:
-                        th = ftile[teth_row]
+                        th = wp.tile_extract(ftile, teth_row)
                         f = f + wp.vec3(th[0], th[1], th[2])
                     if j >= m.n_knots:
-                        f = f + thrust_force(phase, utile[j - m.n_knots])
+                        f = f + thrust_force(phase, wp.tile_extract(utile, j - m.n_knots))
                     if near_target(m, xj, center):
-                        pa = ptile[2 * kp]
-                        pb = ptile[2 * kp + 1]
+                        pa = wp.tile_extract(ptile, 2 * kp)
+                        pb = wp.tile_extract(ptile, 2 * kp + 1)
                         rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
                         f = f + contact_term(m, j, xj, vj, center, rot_n, wp.vec3(pb[3], pb[4], pb[5]))
                     # the lanes in the reference kernels' slot order (own lanes, then incoming lanes):
                     # an incoming link's force is the negated force its owner evaluated, bit for bit
                     # the force evaluated from j's side; a padding lane adds a zero force (the sum is
                     # then the same as the reference kernels', which skip it)
-                    ids = itile[j]
-                    lf = ftile[j]
+                    ids = wp.tile_extract(itile, j)
+                    lf = wp.tile_extract(ftile, j)
                     f = f + wp.vec3(lf[0], lf[1], lf[2])
                     f = f + wp.vec3(lf[3], lf[4], lf[5])
-                    q0 = ftile[ids[2]]
+                    q0 = wp.tile_extract(ftile, ids[2])
                     f = f - wp.vec3(q0[0], q0[1], q0[2])
-                    q1 = ftile[ids[3]]
+                    q1 = wp.tile_extract(ftile, ids[3])
                     f = f - wp.vec3(q1[3], q1[4], q1[5])
                     if closing and slot[r] >= 0:
                         # summed as in closing.closing_force (previous segment, then own), so that the
                         # rounding is the same; the previous segment's force on this end is the negated
                         # force evaluated from its first anchor
-                        pp = ftile[seg_row + (slot[r] + N_ANCHORS - 1) % N_ANCHORS]
-                        po = ftile[seg_row + slot[r]]
+                        pp = wp.tile_extract(ftile, seg_row + (slot[r] + N_ANCHORS - 1) % N_ANCHORS)
+                        po = wp.tile_extract(ftile, seg_row + slot[r])
                         fp = -wp.vec3(pp[0], pp[1], pp[2])
                         f = f + (fp + wp.vec3(po[0], po[1], po[2]))
                     xn, vn, cn, bad = euler_scaled(m, xj, vj, C[r], f, dtm[r])
@@ -398,7 +400,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
         for r in range(npt):
             j = t + r * tn
             if j < n_nodes and node:
-                pj = tile[cur, j]
+                pj = wp.tile_extract(tile, cur, j)
                 s.x[w, j] = _x(pj)
                 s.v[w, j] = _v(pj)
                 s.xc[w, j] = C[r]
