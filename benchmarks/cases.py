@@ -607,7 +607,7 @@ def launch_parts(rec, device, repeats, quick):
 
     def fused():
         kernel = _fused.fused_kernel(nn, b._npt, sim.cfg.integrator.fast_math)
-        wp.launch_tiled(kernel, dim=[n], inputs=[b.m, b.wd, b.a, buf, K],
+        wp.launch_tiled(kernel, dim=[n], inputs=[b.m, b.wd, b.a, buf, K, _fused._no_samples(b.device)],
                         block_dim=_fused.block_dim(nn, b._npt), device=b.device)
 
     def loop():

@@ -96,6 +96,18 @@ class Attitude:
     omega: wp.array2d(dtype=wp.vec3d)
 
 
+@wp.struct
+class Samples:
+    """Where a launch of the shared world (``warpnet.prefix``) leaves its sampled states: row
+    row0 + ceil((n - start) / every) of ``x`` holds the positions at step n for n = start (mod every) and
+    n = end, start <= n <= end (a stretch's samples, ``sample_every`` of ``fused_kernel``)."""
+
+    x: wp.array2d(dtype=wp.vec3)
+    row0: int
+    start: int
+    end: int
+
+
 @wp.kernel(enable_backward=False)
 def attitude_ahead(m: ModelData, wd: WorldData, src: Attitude, n_src: int, from_wd: int, att: Attitude,
                    n_steps: int, active: int):
@@ -130,11 +142,13 @@ def attitude_ahead(m: ModelData, wd: WorldData, src: Attitude, n_src: int, from_
 
 
 @functools.cache
-def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
+def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False, sample_every: int = 0):
     """The fused rollout kernel for nets of ``n_nodes`` nodes whose links have a lane assignment
     (model._lanes), ``npt`` nodes per thread (all compile-time: the tile sizes and the unrolled
     loops). The launch bounds (block, 1) let ptxas use every register one block per SM leaves.
-    ``fast_math``: CUDA's approximate float32 sqrt and division (IntegratorConfig.fast_math)."""
+    ``fast_math``: CUDA's approximate float32 sqrt and division (IntegratorConfig.fast_math).
+    ``sample_every`` > 0: the variant for the shared world of ``warpnet.prefix``, which also writes
+    its states every ``sample_every`` steps to ``Samples`` (0: ``smp`` is not touched)."""
     tn = node_threads(n_nodes, npt)  # thread t owns nodes t, t + tn, ..., t + (npt - 1) tn
     threads = tn + 64  # the node warps, the world warp and the tether warp
     wl0 = tn  # the world warp, then the tether warp: the two warps that own no node
@@ -152,10 +166,11 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
     prows = 2 * chunk  # pose tile rows
     teth_lane = TETHER_LANE
     phase_lane = PHASE_LANE
+    se = sample_every
 
     @wp.kernel(module="unique", enable_backward=False, launch_bounds=(threads, 1),
                module_options={"fast_math": fast_math})
-    def rollout_fused(m: ModelData, wd: WorldData, s: State, att: Attitude, n_steps: int):
+    def rollout_fused(m: ModelData, wd: WorldData, s: State, att: Attitude, n_steps: int, smp: Samples):
         w, t = wp.tid()
         node = t < wl0  # a node thread (else one of the two extra warps)
         world = t >= wl0 and t < wl0 + 32  # the world warp
@@ -251,6 +266,9 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                     for ks in range(m.snap_step.shape[0]):
                         if m.snap_step[ks] == step:
                             wd.snap[w, ks, j] = xr
+                if wp.static(se > 0):
+                    if (step - smp.start) % se == 0:
+                        smp.x[smp.row0 + (step - smp.start) / se, j] = xr
             wp.tile_scatter_masked(tile, 0, wp.min(j, rows - 1),
                                    vec6(xr[0], xr[1], xr[2], vr[0], vr[1], vr[2]), j < n_nodes and node)
         cur = int(0)  # noqa: UP018 (the tile buffer holding the current state)
@@ -388,6 +406,13 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False):
                 wd.bad[w] = 1
             if world and (step + 1) % BAD_EVERY == 0:
                 flag_next = wd.bad[w]  # acted on at the next step: published at n = BAD_EVERY/2
+            if wp.static(se > 0):
+                s1 = step + 1 - smp.start
+                if s1 % se == 0 or step + 1 == smp.end:
+                    for r in range(npt):
+                        j = t + r * tn
+                        if j < n_nodes and node:
+                            smp.x[smp.row0 + (s1 + se - 1) / se, j] = XN[r]
             for r in range(npt):
                 j = t + r * tn
                 wp.tile_scatter_masked(tile, 1 - b, wp.min(j, rows - 1), vec6(
@@ -460,13 +485,22 @@ def launch_spans(step: int, n_steps: int, per_launch: int, rec_every: int,
 
 
 def launch_fused(m, wd, s, att: Attitude, nworld: int, n_nodes: int, n_steps: int, npt: int, device,
-                 fast_math: bool = False):
+                 fast_math: bool = False, samples: tuple[Samples, int] | None = None):
     """n_steps (at most the attitude buffers' length, which ``attitude_ahead`` has filled) of every
-    world in one fused launch (one block per world)."""
-    kernel = fused_kernel(n_nodes, npt, fast_math)
-    wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, att, n_steps], block_dim=block_dim(n_nodes, npt),
-                    device=device)
+    world in one fused launch (one block per world). ``samples``: (where, every) for the shared world's
+    sampled states (``fused_kernel``'s ``sample_every``)."""
+    smp, every = samples if samples is not None else (_no_samples(device), 0)
+    kernel = fused_kernel(n_nodes, npt, fast_math, every)
+    wp.launch_tiled(kernel, dim=[nworld], inputs=[m, wd, s, att, n_steps, smp],
+                    block_dim=block_dim(n_nodes, npt), device=device)
+
+
+@functools.cache
+def _no_samples(device) -> Samples:
+    smp = Samples()
+    smp.x = wp.zeros((1, 1), dtype=wp.vec3, device=device)
+    return smp
 
 
 __all__ = ["fused_kernel", "launch_fused", "launch_spans", "block_dim", "node_threads",
-           "attitude_buffers", "Attitude", "BAD_EVERY", "NODES_PER_THREAD"]
+           "attitude_buffers", "Attitude", "Samples", "BAD_EVERY", "NODES_PER_THREAD"]

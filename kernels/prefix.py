@@ -3,7 +3,8 @@
 Before thrust-on every world of a batch starts from the same state and feels the same forces; only
 its target can tell it apart (contact, the t_open plane), and the target's attitude does not depend
 on the net. So one world is stepped through the prefix, its nodes' bounds are tracked (on the CPU
-reference path at every step, ``integrate.prefix_rollout``; else ``swept_bounds`` samples them between
+reference path at every step, ``integrate.prefix_rollout``; with the fused kernel its launches write
+samples of the states, which ``sample_bounds`` reduces; else ``swept_bounds`` samples them between
 launches and the host inflates the box by the most a node can move between two samples), and every
 world whose target provably stayed out of reach starts at thrust-on (or, past it, from the shared
 trajectory of worlds with the same controls) from that state, its target attitude advanced by
@@ -37,6 +38,30 @@ def swept_bounds(x: wp.array2d(dtype=wp.vec3), n_knots: int, lo: wp.array(dtype=
 
 
 @wp.kernel
+def sample_bounds(x: wp.array2d(dtype=wp.vec3), row0: int, rows: int, n_knots: int, lo: wp.array(dtype=float),
+                  hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
+    """``swept_bounds`` over the rows row0 .. row0 + rows - 1 of ``x`` (the states the shared world's
+    fused launches sampled, ``kernels.fused.Samples``): the same minima and maxima. One thread per
+    node."""
+    i = wp.tid()
+    a = x[row0, i]
+    c = a
+    for r in range(row0 + 1, row0 + rows):
+        p = x[r, i]
+        a = wp.min(a, p)
+        c = wp.max(c, p)
+    for d in range(3):
+        wp.atomic_min(lo, d, a[d])
+        wp.atomic_max(hi, d, c[d])
+    if i == 0:
+        k = n_knots
+        for r in range(row0, row0 + rows):
+            zc, zmax = mu_planes(x[r, k][2], x[r, k + 1][2], x[r, k + 2][2], x[r, k + 3][2])
+            wp.atomic_min(zp, 0, zc)
+            wp.atomic_min(zp, 1, zmax)
+
+
+@wp.kernel
 def sample_depth(samples: wp.array2d(dtype=wp.vec3), per_stretch: int, P: wp.array(dtype=wp.vec3),
                  limit: wp.array(dtype=int), r2: float, depth: wp.array(dtype=int)):
     """Target w's contact depth in the shared world's samples (per_stretch consecutive samples per
@@ -66,4 +91,4 @@ def attitude_advance(m: ModelData, wd: WorldData, row0: int, n_steps: int):
     wd.omega[w] = om
 
 
-__all__ = ["swept_bounds", "sample_depth", "attitude_advance"]
+__all__ = ["swept_bounds", "sample_bounds", "sample_depth", "attitude_advance"]

@@ -303,3 +303,27 @@ def test_sample_depth_finds_the_first_stretch_a_node_comes_close():
         out[r] = depth.numpy().tolist()
     assert out[1.0] == [2, 1, 3, 3]  # within 1 m: node 0 in stretch 2 (target 1 stops at its limit 1)
     assert out[6.0] == [1, 1, 1, 3]  # within 6 m: node 1 in stretch 1
+
+
+def test_fused_launches_sample_as_the_launch_per_sample(cpu_blocks, monkeypatch):
+    # the shared world's fused launches write the samples themselves (kernels.fused.Samples): the same
+    # states, bounds and kept samples, bit for bit, as a launch of SAMPLE_EVERY steps per sample; with
+    # MU recordings, so that the stretches are cut into several launches, and a stretch that is not a
+    # whole number of SAMPLE_EVERY steps
+    cfg = warpnet.small().replace(mission={"t_on": 0.5}, integrator={"kernel": "fused", "steps_per_launch": 230})
+    out = {}
+    for on in (True, False):
+        monkeypatch.setattr(warpnet.prefix, "KERNEL_SAMPLES", on)
+        sim = warpnet.Simulator(cfg, device="cpu")
+        p = sim.shared_prefix(record_mu=True, record_rate=300.0)
+        t = sim.shared_trunk(warpnet.SPACE.mean[9:18], record_mu=True, record_rate=300.0)
+        out[on] = (p, t)
+    (p1, t1), (p0, t0) = out[True], out[False]
+    assert len(p1.cp_steps) == 22 and p1.cp_steps[-1] == 5000 and len(t1.steps) > 1
+    for f in ("cp_x", "cp_v", "cp_xc", "cp_lo", "cp_hi", "cp_zc", "mu_rec"):
+        np.testing.assert_array_equal(getattr(p1, f), getattr(p0, f), err_msg=f)
+    for f in ("x", "v", "xc", "lo", "hi", "zc_min", "zt_min", "mu_rec"):
+        np.testing.assert_array_equal(getattr(t1, f), getattr(t0, f), err_msg=f)
+    assert t1.samples.shape == t0.samples.shape and t1.per_stretch == t0.per_stretch == 6
+    np.testing.assert_array_equal(t1.samples.numpy(), t0.samples.numpy())
+    assert np.isfinite(t1.samples.numpy()).all()

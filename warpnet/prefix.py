@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from kernels import fused as _fused
 from kernels import integrate as _integrate
 from kernels import prefix as _kprefix
 from kernels import types as _types
@@ -57,6 +58,7 @@ PREFIX_MAX_SPEED = 25.0
 # 30 m/s by the time its MUs pass the lowest target's planes): a reach of 0.3 m between two samples
 TRUNK_MAX_SPEED = 60.0
 SAMPLE_KEEP = True  # where bounds are sampled, the trunk keeps its samples (node-level contact test)
+KERNEL_SAMPLES = True  # with the fused kernel its launches write the samples (else a launch per sample)
 MARGIN = 1.0e-3  # m: kept clear of the bounding sphere and the planes beyond the float32 rounding
 FAR = -1.0e6  # m: the shared world's target height (its planes are never crossed)
 
@@ -305,6 +307,7 @@ class _Shared:
         self.zp = wp.zeros(2, dtype=float, device=dev)
         self.keep = None  # (rows, n_nodes) device array: where sampled states are kept (compute_trunk)
         self.kept = 0
+        self._scratch = None  # a stretch's samples where they are not kept (fused kernel)
 
     def stretch(self, end: int):
         """Step to ``end``; the bounds of every state from here to there: (lo, hi, zc_min, zmax_min),
@@ -321,7 +324,28 @@ class _Shared:
         lo.fill_(np.inf)
         hi.fill_(-np.inf)
         zp.fill_(np.inf)
-        if self.sampled:
+        if b.fused and KERNEL_SAMPLES and end > b.steps:
+            # the fused launches write the samples themselves (at the steps the loop below samples),
+            # into the kept samples or a scratch buffer: one launch per stretch instead of one per sample
+            rows = -(-(end - b.steps) // SAMPLE_EVERY) + 1
+            smp = _fused.Samples()
+            if self.keep is not None:
+                smp.x, smp.row0 = self.keep, self.kept
+                self.kept += rows
+            else:
+                if self._scratch is None or self._scratch.shape[0] < rows:
+                    self._scratch = wp.zeros((rows, nm.n_nodes), dtype=wp.vec3, device=dev)
+                smp.x, smp.row0 = self._scratch, 0
+            smp.start, smp.end = b.steps, end
+            b.samples = (smp, SAMPLE_EVERY)
+            try:
+                b.advance(end - b.steps)
+            finally:
+                b.samples = None
+            wp.launch(_kprefix.sample_bounds, dim=nm.n_nodes,
+                      inputs=[smp.x, smp.row0, rows, nm.n_knots, lo, hi, zp], device=dev,
+                      block_dim=_types.world_block(dev))
+        elif self.sampled:
             def sample():
                 wp.launch(_kprefix.swept_bounds, dim=nm.n_nodes, inputs=[b.a.x, nm.n_knots, lo, hi, zp],
                           device=dev, block_dim=_types.world_block(dev))

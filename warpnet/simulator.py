@@ -206,8 +206,10 @@ class Simulator:
         if self.kernel == "fused":
             # Warp builds a module per block size: load the ones the launches use (launch_fused)
             npt = self._nodes_per_thread()
-            k = _fused.fused_kernel(self.model.n_nodes, npt, self.cfg.integrator.fast_math)
-            wp.load_module(k.module, device=self.device, block_dim=_fused.block_dim(self.model.n_nodes, npt))
+            every = [0] + ([_prefix.SAMPLE_EVERY] if self.cfg.integrator.shared_prefix else [])
+            for se in every:  # the batch's kernel, and the shared world's variant that samples its states
+                k = _fused.fused_kernel(self.model.n_nodes, npt, self.cfg.integrator.fast_math, se)
+                wp.load_module(k.module, device=self.device, block_dim=_fused.block_dim(self.model.n_nodes, npt))
             wp.load_module(_fused, device=self.device, block_dim=_types.world_block(self.device))
         return time.perf_counter() - t0
 
@@ -536,6 +538,8 @@ class Batch:
         # whether the targets' attitude is stepped: not for the shared world of warpnet.prefix (contact
         # off, its target out of reach), whose fused launches then skip the attitude ahead
         self.pose = True
+        # (kernels.fused.Samples, every) while the shared world's fused launches sample its states
+        self.samples = None
         self._npt = sim._nodes_per_thread() if self.fused else 1
         self._prescored = np.zeros(self.n, dtype=bool)  # worlds whose hull prescore() has started
         self._phase_host = None  # pinned buffers of phases_later()
@@ -564,7 +568,7 @@ class Batch:
             for lo, hi in _fused.launch_spans(self.steps, n_steps, K, self.rec_every, self._snap_steps):
                 att = self._attitude(hi - lo)
                 _fused.launch_fused(self.m, self.wd, self.a, att, self.active, nn, hi - lo, self._npt,
-                                    self.device, self.sim.cfg.integrator.fast_math)
+                                    self.device, self.sim.cfg.integrator.fast_math, self.samples)
                 self._attitude_used(hi - lo)
         elif self.device == "cpu":
             _integrate.launch_rollout(self.m, self.wd, self.a, self.b, self.active, n_steps, self.device)
