@@ -8,9 +8,10 @@
 #      the baseline: $OUT/../gpu16b.tgz
 #   c: the 20,000-run study, the packed-net stepping rate, the launch parts: $OUT/../gpu16c.tgz
 #   (a-c ran the tree of commit 123886a; the study A-B was repeated twice more: gpu16d)
-#   e: v9.7 (tile reads without the index wrap): parity, the warp stall reasons of the packed-net
-#      launch, whole captures A-B-A-B and the 2,500-run study against .devs16, the packed-net rate:
-#      $OUT/../gpu16e.tgz
+#   e: the tree (v9.7: tile reads without the index wrap; the shared world's samples written by its
+#      fused launches) against .devs97 (`git archive 8588031`: v9.7 alone) and .devs16: parity, the
+#      warp stall reasons of the packed-net launch, whole captures and the 2,500-run study in
+#      rotation, the study with fast math, launch parts, the packed-net rate: $OUT/../gpu16e.tgz
 . "$(dirname "$0")/gpu_common.sh" 16
 PART=${1:-a}
 NCU=$(command -v ncu || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
@@ -39,9 +40,11 @@ case "$PART" in
        --section WarpStateStats --section SchedulerStats --metrics \
        regex:smsp__average_warps_issue_stalled_.*_per_issue_active.ratio \
        python3 -m benchmarks.profile_launch --phase packed > "$OUT/ncu_stalls_packed.txt" 2>&1
-     grep "stalled\|Issued Warp" "$OUT/ncu_stalls_packed.txt" | sort -k3 -n -r | head -14
-     rollout v97; rollout base .devs16; rollout v97_b; rollout base_b .devs16
-     study_in v97_1 .; study_in base .devs16; study_in v97_2 .
+     grep "stalled" "$OUT/ncu_stalls_packed.txt" | sort -k3 -g -r | head -12
+     for i in 1 2; do rollout head$i; rollout v97_$i .devs97; rollout base$i .devs16; done
+     for i in 1 2; do study_in head$i .; study_in v97_$i .devs97; study_in base$i .devs16; done
+     WARPNET_FAST_MATH=1 study_in fast .
+     launch_parts 3
      BENCH_SIZES=10000 timeout 120 $B -k steps_reference --out "$OUT/steps.json" 2>&1 | q | grep knot
      archive gpu16e ;;
 esac
