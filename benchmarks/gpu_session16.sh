@@ -35,15 +35,15 @@ case "$PART" in
      BENCH_SIZES=10000 timeout 120 $B -k steps_reference --out "$OUT/steps.json" 2>&1 | q | grep knot
      launch_parts 3
      archive gpu16c ;;
-  e) parity
+  e) parity; archive gpu16e
+     for i in 1 2; do rollout head$i; rollout v97_$i .devs97; rollout base$i .devs16; done; archive gpu16e
+     for i in 1 2; do study_in head$i .; study_in v97_$i .devs97; study_in base$i .devs16; done
+     WARPNET_FAST_MATH=1 study_in fast .; archive gpu16e
      timeout 200 "$NCU" --profile-from-start off --clock-control none -k regex:rollout_fused -c 1 \
        --section WarpStateStats --section SchedulerStats --metrics \
        regex:smsp__average_warps_issue_stalled_.*_per_issue_active.ratio \
        python3 -m benchmarks.profile_launch --phase packed > "$OUT/ncu_stalls_packed.txt" 2>&1
-     grep "stalled" "$OUT/ncu_stalls_packed.txt" | sort -k3 -g -r | head -12
-     for i in 1 2; do rollout head$i; rollout v97_$i .devs97; rollout base$i .devs16; done
-     for i in 1 2; do study_in head$i .; study_in v97_$i .devs97; study_in base$i .devs16; done
-     WARPNET_FAST_MATH=1 study_in fast .
+     grep "stalled" "$OUT/ncu_stalls_packed.txt" | sort -k3 -g -r | head -12; archive gpu16e
      launch_parts 3
      BENCH_SIZES=10000 timeout 120 $B -k steps_reference --out "$OUT/steps.json" 2>&1 | q | grep knot
      archive gpu16e ;;
