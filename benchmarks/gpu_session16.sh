@@ -12,6 +12,7 @@
 #      fused launches) against .devs97 (`git archive 8588031`: v9.7 alone) and .devs16: parity, the
 #      warp stall reasons of the packed-net launch, whole captures and the 2,500-run study in
 #      rotation, the study with fast math, launch parts, the packed-net rate: $OUT/../gpu16e.tgz
+#   f: part e shortened to what the device time left allowed: $OUT/../gpu16f.tgz
 . "$(dirname "$0")/gpu_common.sh" 16
 PART=${1:-a}
 NCU=$(command -v ncu || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
@@ -47,4 +48,12 @@ case "$PART" in
      launch_parts 3
      BENCH_SIZES=10000 timeout 120 $B -k steps_reference --out "$OUT/steps.json" 2>&1 | q | grep knot
      archive gpu16e ;;
+  f) parity; archive gpu16f  # part e shortened (the device budget left)
+     rollout head1; rollout v97_1 .devs97; rollout base1 .devs16; rollout head2; archive gpu16f
+     study_in head1 .; study_in base1 .devs16; study_in v97_1 .devs97; study_in head2 .; archive gpu16f
+     timeout 200 "$NCU" --profile-from-start off --clock-control none -k regex:rollout_fused -c 1 \
+       --section WarpStateStats --section SchedulerStats --metrics \
+       regex:smsp__average_warps_issue_stalled_.*_per_issue_active.ratio \
+       python3 -m benchmarks.profile_launch --phase packed > "$OUT/ncu_stalls_packed.txt" 2>&1
+     grep "stalled" "$OUT/ncu_stalls_packed.txt" | sort -k3 -g -r | head -12; archive gpu16f ;;
 esac
