@@ -13,6 +13,7 @@
 #      warp stall reasons of the packed-net launch, whole captures and the 2,500-run study in
 #      rotation, the study with fast math, launch parts, the packed-net rate: $OUT/../gpu16e.tgz
 #   f: part e shortened to what the device time left allowed: $OUT/../gpu16f.tgz
+#   g: f shortened again: $OUT/../gpu16g.tgz
 . "$(dirname "$0")/gpu_common.sh" 16
 PART=${1:-a}
 NCU=$(command -v ncu || ls /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
@@ -56,4 +57,7 @@ case "$PART" in
        regex:smsp__average_warps_issue_stalled_.*_per_issue_active.ratio \
        python3 -m benchmarks.profile_launch --phase packed > "$OUT/ncu_stalls_packed.txt" 2>&1
      grep "stalled" "$OUT/ncu_stalls_packed.txt" | sort -k3 -g -r | head -12; archive gpu16f ;;
+  g) parity; archive gpu16g  # part f shortened again
+     rollout head1; rollout base1 .devs16; rollout v97_1 .devs97; archive gpu16g
+     study_in head1 .; study_in base1 .devs16; archive gpu16g ;;
 esac
