@@ -378,6 +378,41 @@ def prefix_bounds(rec, device, repeats, quick):
     rec.add("fastest_node_sampled", vmax, "m/s", samples=-(-p.steps // every), **cfg)
 
 
+@benchmark("shared_world")
+def shared_world(rec, device, repeats, quick):
+    """The shared prefix and the Fixed-Control trunk with the fused kernel, their samples written by
+    the shared world's own launches (``warpnet.prefix.KERNEL_SAMPLES``, one launch per stretch) or by a
+    launch of SAMPLE_EVERY steps per sample (the loop before session 16), alternately; the small net
+    on the CPU (``quick``: also on a GPU), else the reference net. Compile time excluded (``warmup``)."""
+    import warp as wp
+
+    import warpnet
+
+    if device == "cpu":
+        wp.config.enable_cpu_blocks = True
+    preset = "small" if device == "cpu" or quick else "reference"
+    sim = _sim(device, preset, kernel="fused")
+    sim.warmup()
+    cfg = {"device": sim.device, "preset": preset}
+    for rep in range(max(2, repeats)):
+        for on in (True, False):
+            warpnet.prefix.KERNEL_SAMPLES = on
+            try:
+                sim.forget_prefix()
+                t0 = time.perf_counter()
+                sim.shared_prefix()
+                wp.synchronize_device(sim.device)
+                t1 = time.perf_counter()
+                sim.shared_trunk(warpnet.SPACE.mean[9:18])
+                wp.synchronize_device(sim.device)
+                t2 = time.perf_counter()
+            finally:
+                warpnet.prefix.KERNEL_SAMPLES = True
+            tag = "kernel_samples" if on else "launch_per_sample"
+            rec.add(f"prefix_s[{tag}]", t1 - t0, "s", repeat=rep, **cfg)
+            rec.add(f"trunk_s[{tag}]", t2 - t1, "s", repeat=rep, **cfg)
+
+
 @benchmark("plot_workers", devices=("cpu",))
 def plot_workers(rec, device, repeats, quick):
     """A Sobol study's four plots (3 inputs, 3 outputs, 2,500 rows of synthetic outputs) drawn in this

@@ -310,7 +310,8 @@ def test_fused_launches_sample_as_the_launch_per_sample(cpu_blocks, monkeypatch)
     # states, bounds and kept samples, bit for bit, as a launch of SAMPLE_EVERY steps per sample; with
     # MU recordings, so that the stretches are cut into several launches, and a stretch that is not a
     # whole number of SAMPLE_EVERY steps
-    cfg = warpnet.small().replace(mission={"t_on": 0.5}, integrator={"kernel": "fused", "steps_per_launch": 230})
+    cfg = warpnet.small().replace(mission={"t_on": 0.5},
+                                  integrator={"kernel": "fused", "steps_per_launch": 230})
     out = {}
     for on in (True, False):
         monkeypatch.setattr(warpnet.prefix, "KERNEL_SAMPLES", on)

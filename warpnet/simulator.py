@@ -207,9 +207,10 @@ class Simulator:
             # Warp builds a module per block size: load the ones the launches use (launch_fused)
             npt = self._nodes_per_thread()
             every = [0] + ([_prefix.SAMPLE_EVERY] if self.cfg.integrator.shared_prefix else [])
+            block = _fused.block_dim(self.model.n_nodes, npt)
             for se in every:  # the batch's kernel, and the shared world's variant that samples its states
                 k = _fused.fused_kernel(self.model.n_nodes, npt, self.cfg.integrator.fast_math, se)
-                wp.load_module(k.module, device=self.device, block_dim=_fused.block_dim(self.model.n_nodes, npt))
+                wp.load_module(k.module, device=self.device, block_dim=block)
             wp.load_module(_fused, device=self.device, block_dim=_types.world_block(self.device))
         return time.perf_counter() - t0
 
