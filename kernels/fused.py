@@ -26,6 +26,9 @@ machine, closing ring, target attitude) runs on one thread per world. Here:
 - the target attitude does not depend on the net: ``attitude_ahead`` computes the launch's poses
   (the same float64 RK4 and float32 pose as the reference path) before the launch, and the block
   reads them into shared memory ``POSE_CHUNK`` steps at a time; the MU control vectors are read once;
+- the shared world of ``warpnet.prefix`` runs a compile-time variant (``sample_every``) whose node
+  threads also write their positions every ``sample_every`` steps to ``Samples``, so that its bounds
+  need no launch per sample;
 - a diverged node (non-finite or too fast) keeps its flag in a register and publishes it to global
   memory (``wd.bad``) at steps n = BAD_EVERY/2 (mod BAD_EVERY); the world warp reads it for steps
   n = 0 (mod BAD_EVERY) (and at the start of a launch). Reads and writes are then always separated by
