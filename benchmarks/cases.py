@@ -415,13 +415,15 @@ def shared_world(rec, device, repeats, quick):
 
 @benchmark("plot_workers", devices=("cpu",))
 def plot_workers(rec, device, repeats, quick):
-    """A Sobol study's four plots (3 inputs, 3 outputs, 2,500 rows of synthetic outputs) drawn in this
-    process against drawn by uq.plotjobs workers (started 8 s before, as a study starts them before its
-    evaluation), and what a worker saves by skipping the interpreter's shutdown (host only)."""
+    """A Sobol study's four plots (3 inputs, 3 outputs, 2,500 rows of synthetic outputs): the Sobol
+    chart alone, and the four drawn in this process against drawn by uq.plotjobs workers (started 8 s
+    before, as a study starts them before its evaluation), and what a worker saves by skipping the
+    interpreter's shutdown (host only)."""
     import tempfile
 
     import uq
     from uq.plotjobs import PlotJobs
+    from uq.plots import plot_sobol
 
     d = uq.SaltelliDesign(["X_D", "Y_D", "Z_D"], 500, seed=0)
     rng = np.random.default_rng(0)
@@ -435,8 +437,11 @@ def plot_workers(rec, device, repeats, quick):
                 for k in res.data]
 
         PlotJobs(0).draw(jobs("warm"))  # matplotlib imported, fonts loaded
-        inline, pooled = [], []
+        inline, pooled, sobol = [], [], []
         for r in range(repeats):
+            t0 = time.perf_counter()
+            plot_sobol(res, Path(tmp) / f"sobol_{r}.png")  # the slowest of the four
+            sobol.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             PlotJobs(0).draw(jobs(f"i{r}"))
             inline.append(time.perf_counter() - t0)
@@ -446,6 +451,7 @@ def plot_workers(rec, device, repeats, quick):
             pj.draw(jobs(f"w{r}"))
             pooled.append(time.perf_counter() - t0)
     cfg = {"plots": 4, "rows": len(d.X_sub), "repeats": repeats, "cores": os.cpu_count()}
+    rec.add("plot_sobol_s", float(np.median(sobol)), "s", all=sobol, **cfg)
     rec.add("inline_draw_s", float(np.median(inline)), "s", all=inline, **cfg)
     rec.add("workers_draw_s", float(np.median(pooled)), "s", all=pooled, workers=workers, **cfg)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}

@@ -11,8 +11,8 @@ reads the counters of that launch only:
 - ``closing``: whole captures from the shared prefix, launched until at least half the worlds are in
   the closing phase (the phase a capture spends most of its time in, NOTES item 40).
 
-Prints the phases' counts at the profiled launch. Without a profiler it runs as well (the range
-calls then do nothing), which is how it is tested.
+Prints the phases' counts at the profiled launch. Without a profiler (or on the CPU) it runs as well:
+the range calls then do nothing.
 """
 
 from __future__ import annotations

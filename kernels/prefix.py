@@ -3,12 +3,12 @@
 Before thrust-on every world of a batch starts from the same state and feels the same forces; only
 its target can tell it apart (contact, the t_open plane), and the target's attitude does not depend
 on the net. So one world is stepped through the prefix, its nodes' bounds are tracked (on the CPU
-reference path at every step, ``integrate.prefix_rollout``; with the fused kernel its launches write
-samples of the states, which ``sample_bounds`` reduces; else ``swept_bounds`` samples them between
-launches and the host inflates the box by the most a node can move between two samples), and every
-world whose target provably stayed out of reach starts at thrust-on (or, past it, from the shared
-trajectory of worlds with the same controls) from that state, its target attitude advanced by
-``attitude_advance`` with the same RK4 steps as the stepping kernels.
+reference path at every step, ``integrate.prefix_rollout``; else ``sample_bounds`` reduces samples of
+the states, written by the fused kernel's launches or taken between launches, and the host inflates
+the box by the most a node can move between two samples), and every world whose target provably
+stayed out of reach starts at thrust-on (or, past it, from the shared trajectory of worlds with the
+same controls) from that state, its target attitude advanced by ``attitude_advance`` with the same
+RK4 steps as the stepping kernels.
 """
 
 import warp as wp
@@ -21,28 +21,12 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
-def swept_bounds(x: wp.array2d(dtype=wp.vec3), n_knots: int, lo: wp.array(dtype=float),
-                 hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
-    """Widen [lo, hi] to hold every node of world 0; lower zp[0] and zp[1] to the MU heights the
-    trigger planes test (``mu_planes``: centroid, highest MU). One thread per node."""
-    i = wp.tid()
-    p = x[0, i]
-    for d in range(3):
-        wp.atomic_min(lo, d, p[d])
-        wp.atomic_max(hi, d, p[d])
-    if i == 0:
-        k = n_knots
-        zc, zmax = mu_planes(x[0, k][2], x[0, k + 1][2], x[0, k + 2][2], x[0, k + 3][2])
-        wp.atomic_min(zp, 0, zc)
-        wp.atomic_min(zp, 1, zmax)
-
-
-@wp.kernel
 def sample_bounds(x: wp.array2d(dtype=wp.vec3), row0: int, rows: int, n_knots: int, lo: wp.array(dtype=float),
                   hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
-    """``swept_bounds`` over the rows row0 .. row0 + rows - 1 of ``x`` (the states the shared world's
-    fused launches sampled, ``kernels.fused.Samples``): the same minima and maxima. One thread per
-    node."""
+    """Widen [lo, hi] to hold every node of the rows row0 .. row0 + rows - 1 of ``x`` (sampled states of
+    the shared world: ``kernels.fused.Samples``, or its current state, row 0 of its positions); lower
+    zp[0] and zp[1] to the MU heights the trigger planes test (``mu_planes``: centroid, highest MU).
+    One thread per node."""
     i = wp.tid()
     a = x[row0, i]
     c = a
@@ -91,4 +75,4 @@ def attitude_advance(m: ModelData, wd: WorldData, row0: int, n_steps: int):
     wd.omega[w] = om
 
 
-__all__ = ["swept_bounds", "sample_bounds", "sample_depth", "attitude_advance"]
+__all__ = ["sample_bounds", "sample_depth", "attitude_advance"]

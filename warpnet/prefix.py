@@ -12,7 +12,7 @@ attitude does not depend on the net. So:
    (``steps_per_launch``), tracking per stretch a box around all its nodes and the least MU heights
    the planes test: on the CPU reference path at every step (one launch,
    ``kernels.integrate.prefix_rollout``), else every ``SAMPLE_EVERY`` steps between launches
-   (``kernels.prefix.swept_bounds``), and keeping the state at each stretch's end;
+   (``kernels.prefix.sample_bounds``), and keeping the state at each stretch's end;
 2. between two samples a node moves at most ``SAMPLE_EVERY * dt * cap`` (where bounds are sampled the
    shared world runs with the divergence speed ``cap``: a faster node marks it diverged, and a
    diverged prefix is stepped again with ``integrator.max_speed``, a diverged stretch of the trunk is
@@ -256,6 +256,11 @@ def _clear(P, lo, hi, zc_min, zt_min, bound_radius, contact_on, open_offset, clo
     return clear
 
 
+def _samples(steps: int) -> int:
+    """Samples of a stretch of ``steps`` steps: its first state, every SAMPLE_EVERY steps on, its last."""
+    return -(-steps // SAMPLE_EVERY) + 1
+
+
 def _depth(clear: np.ndarray) -> np.ndarray:
     """(n,) the number of leading stretches each row of ``clear`` ((n, J) bool, ``_clear``) leaves alone."""
     return np.where(clear.all(axis=1), clear.shape[1], clear.argmin(axis=1))
@@ -327,7 +332,7 @@ class _Shared:
         if b.fused and KERNEL_SAMPLES and end > b.steps:
             # the fused launches write the samples themselves (at the steps the loop below samples),
             # into the kept samples or a scratch buffer: one launch per stretch instead of one per sample
-            rows = -(-(end - b.steps) // SAMPLE_EVERY) + 1
+            rows = _samples(end - b.steps)
             smp = _fused.Samples()
             if self.keep is not None:
                 smp.x, smp.row0 = self.keep, self.kept
@@ -347,8 +352,9 @@ class _Shared:
                       block_dim=_types.world_block(dev))
         elif self.sampled:
             def sample():
-                wp.launch(_kprefix.swept_bounds, dim=nm.n_nodes, inputs=[b.a.x, nm.n_knots, lo, hi, zp],
-                          device=dev, block_dim=_types.world_block(dev))
+                wp.launch(_kprefix.sample_bounds, dim=nm.n_nodes,
+                          inputs=[b.a.x, 0, 1, nm.n_knots, lo, hi, zp], device=dev,
+                          block_dim=_types.world_block(dev))
                 if self.keep is not None:
                     wp.copy(self.keep[self.kept], b.a.x[0])
                     self.kept += 1
@@ -432,7 +438,7 @@ def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndar
     scen[9:18] = controls
     sh = _Shared(sim, scen, rec_every, snap_steps, TRUNK_MAX_SPEED)
     prefix.start(sh.b)
-    per = -(-K // SAMPLE_EVERY) + 1  # samples per stretch (its first state included)
+    per = _samples(K)  # samples per stretch
     if sh.sampled and SAMPLE_KEEP:
         sh.keep = wp.zeros(((last - sh.b.steps) // K * per, nm.n_nodes), dtype=wp.vec3, device=sim.device)
     rows = []
