@@ -1,4 +1,4 @@
-# Sourced by benchmarks/gpu_sessionNN.sh: `. "$(dirname "$0")/gpu_common.sh" NN`. The set-up every
+# Sourced by benchmarks/gpu/gpu_sessionNN.sh: `. "$(dirname "$0")/gpu_common.sh" NN`. The set-up every
 # GPU session script shares (results in $OUT, default runs/gpuNN; the card in $OUT/card.txt; Warp from
 # /tmp/site, unpacked there by .devwarp/p2/unpack.sh) and the benchmark calls they repeat.
 set -u
