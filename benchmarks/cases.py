@@ -506,6 +506,26 @@ def kernel_parity(rec, device, repeats, quick):
                 prefix_worlds=b.meta["prefix_worlds"], trunk_worlds=b.meta["trunk_worlds"],
                 note="fused, shared prefix and trunk against none: results, final state and MU recordings",
                 **cfg)
+        # three sets of controls that several worlds share (a trunk each, stepped together) and worlds
+        # with controls of their own, against every world stepped from t = 0
+        scen = _sim(device, preset).scenarios(t, warpnet.FixedControl())
+        rng = np.random.default_rng(12)
+        lo_c, hi_c = warpnet.SPACE.lower[9:18], warpnet.SPACE.upper[9:18]
+        sets = lo_c + (hi_c - lo_c) * rng.random((3, 9))
+        own = np.arange(n) % 4 == 3
+        scen[~own, 9:18] = sets[np.arange(n)[~own] % 4]
+        scen[own, 9:18] = lo_c + (hi_c - lo_c) * rng.random((int(own.sum()), 9))
+        runs = [_sim(device, preset, kernel="fused", shared_prefix=sp).run(
+            scen, keep_final=True, record_mu=True) for sp in (True, False)]
+        same = np.ones(n, bool)
+        for f in ("t_open", "t_close", "locked_pairs", "status", "cqi", "steps", "final_positions",
+                  "mu_positions"):
+            eq = np.isclose(getattr(runs[0], f), getattr(runs[1], f), rtol=0, atol=0, equal_nan=True)
+            same &= eq.reshape(n, -1).all(axis=1)
+        rec.add(f"{preset}_trunk_groups_worlds_differing", int((~same).sum()), "",
+                prefix_worlds=runs[0].meta["prefix_worlds"], trunk_worlds=runs[0].meta["trunk_worlds"],
+                note="fused, three trunks of shared controls and worlds of their own, against no shared "
+                     "trajectory: results, final state and MU recordings", **cfg)
 
 
 def _reference_capture(args):

@@ -162,33 +162,34 @@ def rollout_kernel(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps:
 
 
 @wp.func
-def _widen(x: wp.array2d(dtype=wp.vec3), n_nodes: int, n_knots: int, lo: wp.array(dtype=float),
-           hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
-    """Widen [lo, hi] to hold every node of world 0; lower zp[0] and zp[1] to the MU heights the
-    trigger planes test (``mu_planes``: centroid, highest MU)."""
+def _widen(x: wp.array2d(dtype=wp.vec3), w: int, n_nodes: int, n_knots: int, lo: wp.array2d(dtype=float),
+           hi: wp.array2d(dtype=float), zp: wp.array2d(dtype=float)):
+    """Widen [lo[w], hi[w]] to hold every node of world w; lower zp[w, 0] and zp[w, 1] to the MU
+    heights the trigger planes test (``mu_planes``: centroid, highest MU)."""
     for i in range(n_nodes):
-        p = x[0, i]
+        p = x[w, i]
         for d in range(3):
-            lo[d] = wp.min(lo[d], p[d])
-            hi[d] = wp.max(hi[d], p[d])
+            lo[w, d] = wp.min(lo[w, d], p[d])
+            hi[w, d] = wp.max(hi[w, d], p[d])
     k = n_knots
-    zc, zmax = mu_planes(x[0, k][2], x[0, k + 1][2], x[0, k + 2][2], x[0, k + 3][2])
-    zp[0] = wp.min(zp[0], zc)
-    zp[1] = wp.min(zp[1], zmax)
+    zc, zmax = mu_planes(x[w, k][2], x[w, k + 1][2], x[w, k + 2][2], x[w, k + 3][2])
+    zp[w, 0] = wp.min(zp[w, 0], zc)
+    zp[w, 1] = wp.min(zp[w, 1], zmax)
 
 
 @wp.kernel
 def prefix_rollout(m: ModelData, wd: WorldData, s_a: State, s_b: State, n_steps: int,
-                   lo: wp.array(dtype=float), hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
-    """CPU, one thread: ``rollout_kernel`` for world 0 (the shared world, warpnet.prefix), widening
-    the bounds with the state of every step it starts (exact bounds: no sampling)."""
+                   lo: wp.array2d(dtype=float), hi: wp.array2d(dtype=float), zp: wp.array2d(dtype=float)):
+    """CPU: ``rollout_kernel`` for shared world w (warpnet.prefix), widening its bounds with the state of
+    every step it starts (exact bounds: no sampling)."""
+    w = wp.tid()
     for k in range(n_steps):
         if k % 2 == 0:
-            _widen(s_a.x, m.n_nodes, m.n_knots, lo, hi, zp)
-            world_step(m, wd, 0, s_a, s_b)
+            _widen(s_a.x, w, m.n_nodes, m.n_knots, lo, hi, zp)
+            world_step(m, wd, w, s_a, s_b)
         else:
-            _widen(s_b.x, m.n_nodes, m.n_knots, lo, hi, zp)
-            world_step(m, wd, 0, s_b, s_a)
+            _widen(s_b.x, w, m.n_nodes, m.n_knots, lo, hi, zp)
+            world_step(m, wd, w, s_b, s_a)
 
 
 def launch_step(m, wd, s_in, s_out, nworld: int, n_nodes: int, device):

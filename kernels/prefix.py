@@ -21,45 +21,56 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
-def sample_bounds(x: wp.array2d(dtype=wp.vec3), row0: int, rows: int, n_knots: int, lo: wp.array(dtype=float),
-                  hi: wp.array(dtype=float), zp: wp.array(dtype=float)):
-    """Widen [lo, hi] to hold every node of the rows row0 .. row0 + rows - 1 of ``x`` (sampled states of
-    the shared world: ``kernels.fused.Samples``, or its current state, row 0 of its positions); lower
-    zp[0] and zp[1] to the MU heights the trigger planes test (``mu_planes``: centroid, highest MU).
-    One thread per node."""
-    i = wp.tid()
-    a = x[row0, i]
+def sample_bounds(x: wp.array3d(dtype=wp.vec3), row0: int, rows: int, n_knots: int,
+                  lo: wp.array2d(dtype=float), hi: wp.array2d(dtype=float), zp: wp.array2d(dtype=float)):
+    """Widen [lo[w], hi[w]] to hold every node of world w in the rows row0 .. row0 + rows - 1 of ``x``
+    (rows, worlds, nodes: sampled states of the shared worlds, ``kernels.fused.Samples``, or their
+    current state as one row); lower zp[w, 0] and zp[w, 1] to the MU heights the trigger planes test
+    (``mu_planes``: centroid, highest MU). One thread per (world, node)."""
+    w, i = wp.tid()
+    a = x[row0, w, i]
     c = a
     for r in range(row0 + 1, row0 + rows):
-        p = x[r, i]
+        p = x[r, w, i]
         a = wp.min(a, p)
         c = wp.max(c, p)
     for d in range(3):
-        wp.atomic_min(lo, d, a[d])
-        wp.atomic_max(hi, d, c[d])
+        wp.atomic_min(lo, w, d, a[d])
+        wp.atomic_max(hi, w, d, c[d])
     if i == 0:
         k = n_knots
         for r in range(row0, row0 + rows):
-            zc, zmax = mu_planes(x[r, k][2], x[r, k + 1][2], x[r, k + 2][2], x[r, k + 3][2])
-            wp.atomic_min(zp, 0, zc)
-            wp.atomic_min(zp, 1, zmax)
+            zc, zmax = mu_planes(x[r, w, k][2], x[r, w, k + 1][2], x[r, w, k + 2][2], x[r, w, k + 3][2])
+            wp.atomic_min(zp, w, 0, zc)
+            wp.atomic_min(zp, w, 1, zmax)
 
 
 @wp.kernel
-def sample_depth(samples: wp.array2d(dtype=wp.vec3), per_stretch: int, P: wp.array(dtype=wp.vec3),
-                 limit: wp.array(dtype=int), r2: float, depth: wp.array(dtype=int)):
-    """Target w's contact depth in the shared world's samples (per_stretch consecutive samples per
-    stretch, a sample a row of node positions): lowered to the first stretch in which node i comes
-    closer than sqrt(r2) to P[w] (depth[w] starts at limit[w], where its trigger planes end the
-    search). One thread per (world, node)."""
-    w, i = wp.tid()
-    p = P[w]
-    for j in range(limit[w]):
-        for k in range(per_stretch):
-            r = samples[j * per_stretch + k, i] - p
-            if wp.dot(r, r) < r2:
-                wp.atomic_min(depth, w, j)
-                return
+def sample_depth(samples: wp.array3d(dtype=wp.vec3), j: int, P: wp.array(dtype=wp.vec3),
+                 group: wp.array(dtype=int), depth: wp.array(dtype=int), r2: float):
+    """Target t's contact depth in stretch j of its group's shared world: ``samples`` (samples, worlds,
+    nodes) are the stretch's sampled states; depth[t] is lowered to j if node i of world group[t] comes
+    closer than sqrt(r2) to P[t] in one of them, unless depth[t] <= j already (launched for j = 0, 1, ...
+    in turn from each target's limit: the first stretch found). One thread per (target, node)."""
+    t, i = wp.tid()
+    if depth[t] <= j:
+        return
+    p = P[t]
+    g = group[t]
+    for k in range(samples.shape[0]):
+        r = samples[k, g, i] - p
+        if wp.dot(r, r) < r2:
+            wp.atomic_min(depth, t, j)
+            return
+
+
+@wp.kernel
+def gather_rows(src: wp.array2d(dtype=wp.vec3), row0: int, idx: wp.array(dtype=int),
+                dst: wp.array2d(dtype=wp.vec3), lo: int):
+    """dst[lo + r] = src[row0 + idx[r]]: rows of shared worlds' states into the batch rows that join
+    them. One thread per (row, node)."""
+    r, i = wp.tid()
+    dst[lo + r, i] = src[row0 + idx[r], i]
 
 
 @wp.kernel
@@ -75,4 +86,4 @@ def attitude_advance(m: ModelData, wd: WorldData, row0: int, n_steps: int):
     wd.omega[w] = om
 
 
-__all__ = ["sample_bounds", "sample_depth", "attitude_advance"]
+__all__ = ["sample_bounds", "sample_depth", "gather_rows", "attitude_advance"]

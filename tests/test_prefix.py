@@ -178,6 +178,48 @@ def test_trunk_run_fused_kernel(cpu_blocks):
     _assert_identical(a, b)
 
 
+def _groups():
+    """Worlds of two sets of controls (three targets each; the second thrusts harder and in other
+    directions) and one world whose controls no other world has."""
+    scen = _fixed([[0, 0, z] for z in (-47.0, -49.5, -60.0)] * 2 + [[0, 0, -49.5]])
+    scen[3:6, 9:13] = [20.0, -30.0, 140.0, -100.0]
+    scen[3:6, 17] = 11.0
+    scen[6, 17] = 6.0
+    return scen
+
+
+def test_trunk_groups_run_is_the_run_from_t0_bit_for_bit(cpu_blocks, monkeypatch):
+    # each set of controls that several worlds share gets its own trunk, stepped together; the world
+    # whose controls are its own starts at thrust-on; the same run bit for bit as from t = 0, also when
+    # only the first stretch keeps its samples (contact tested against the box beyond)
+    import warpnet.prefix
+
+    cfg = warpnet.small().replace(mission={"t_on": 4.0, "close_timeout": 1.5, "capture_duration": 0.3,
+                                           "open_offset": 36.0},
+                                  integrator={"kernel": "fused", "steps_per_launch": 500})
+    scen = _groups()
+    a, b, sim = _runs(cfg, scen)
+    trunk = sim._trunks[next(iter(sim._trunks))]
+    assert trunk.groups == 2 and len(trunk.states) == len(trunk.samples) == len(trunk.steps)
+    grp = np.array([0, 0, 0, 1, 1, 1])  # the groups in np.unique's order of the controls
+    assert np.array_equal(trunk.controls[grp], scen[:6, 9:18])
+    depth = trunk.depth(scen[:6, 0:3], grp)
+    assert (depth > 0).all() and not np.array_equal(depth[:3], depth[3:])  # each group its own trunk
+    K = cfg.integrator.steps_per_launch
+    S = sim.shared_prefix(record_mu=True).steps
+    assert a.meta["trunk_worlds"] == 6 and a.meta["prefix_worlds"] == 7
+    assert a.meta["shared_steps"] == int(7 * S + (K * depth).sum())
+    _assert_identical(a, b)
+    per = warpnet.prefix._samples(K) * 2 * sim.model.n_nodes * 12
+    monkeypatch.setattr(warpnet.prefix, "SAMPLE_BYTES", per)
+    c = warpnet.Simulator(cfg, device="cpu")
+    res = c.run(scen, keep_final=True, record_mu=True)
+    box = c._trunks[next(iter(c._trunks))]
+    assert len(box.samples) == 1 and len(box.steps) == len(trunk.steps)
+    assert (box.depth(scen[:6, 0:3], grp) <= depth).all()
+    _assert_identical(res, b)
+
+
 def test_trunk_depth_is_not_vacuous(monkeypatch):
     # a world admitted later than its depth misses what its target did to it (here the t_open of the
     # highest target and the contact the net makes with it)
@@ -186,7 +228,8 @@ def test_trunk_depth_is_not_vacuous(monkeypatch):
     truth = warpnet.Simulator(cfg.replace(integrator={"shared_prefix": False}), device="cpu").run(scen)
     sim = warpnet.Simulator(cfg, device="cpu")
     trunk = sim.shared_trunk(warpnet.SPACE.mean[9:18])
-    monkeypatch.setattr(warpnet.prefix.Trunk, "depth", lambda self, P: np.full(len(P), len(self.steps)))
+    monkeypatch.setattr(warpnet.prefix.Trunk, "depth",
+                        lambda self, P, g=None: np.full(len(P), len(self.steps)))
     late = sim.run(scen)
     assert late.meta["trunk_worlds"] == 2 and trunk.depth(scen[:, :3])[0] == len(trunk.steps)
     assert late.t_open[0] != truth.t_open[0]  # recorded too late
@@ -217,7 +260,7 @@ def test_trunk_faster_than_its_cap_is_cut(cpu_blocks, monkeypatch):
     p = sim.shared_prefix()
     sh = warpnet.prefix._Shared(sim, warpnet.SPACE.mean, 0, np.zeros(0, np.int32), 3.0)
     p.start(sh.b)
-    while sh.healthy(1) or sh.b.steps == p.steps:
+    while sh.healthy(1).all() or sh.b.steps == p.steps:
         sh.stretch(sh.b.steps + 200)
     cut = sh.b.steps  # the end of the first stretch that shows the flag
     trunk = sim.shared_trunk(warpnet.SPACE.mean[9:18])
@@ -281,28 +324,36 @@ def test_load_rows_consecutive_and_scattered():
 
 
 def test_sample_depth_finds_the_first_stretch_a_node_comes_close():
-    # the trunk's contact test where bounds are sampled (kernels.prefix.sample_depth): two nodes, three
-    # stretches of two samples; a target is reached in the first stretch with a sampled node closer
-    # than the radius, and never beyond its planes' limit
+    # the trunk's contact test where bounds are sampled (kernels.prefix.sample_depth, one launch per
+    # stretch): two shared worlds of two nodes, three stretches of two samples; a target is reached in
+    # the first stretch in which a sampled node of its own group's world comes closer than the radius,
+    # and never beyond its planes' limit
     import warp as wp
 
     from kernels.prefix import sample_depth
 
     far = [100.0, 0.0, 0.0]
-    samples = np.array([[far, far], [far, far],  # stretch 0
-                        [far, [0.0, 0.0, 5.0]], [far, far],  # stretch 1: node 1 passes 5 m above the origin
-                        [[0.0, 0.0, 0.5], far], [far, far]], np.float32)  # stretch 2: node 0 at 0.5 m
-    P = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 3.0], [50.0, 0.0, 0.0]], np.float32)
-    limit = np.array([3, 1, 3, 3], np.int32)
+    world0 = [[[far, far], [far, far]],  # stretch 0
+              [[far, [0.0, 0.0, 5.0]], [far, far]],  # stretch 1: node 1 passes 5 m above the origin
+              [[[0.0, 0.0, 0.5], far], [far, far]]]  # stretch 2: node 0 at 0.5 m
+    world1 = [[[far, far], [[0.0, 0.0, 0.2], far]], [[far, far], [far, far]], [[far, far], [far, far]]]
+    stretches = [np.array([a, b], np.float32).transpose(1, 0, 2, 3)
+                 for a, b in zip(world0, world1, strict=True)]
+    P = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 3.0], [50.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                 np.float32)
+    group = np.array([0, 0, 0, 0, 1], np.int32)
+    limit = np.array([3, 1, 3, 3, 3], np.int32)
     out = {}
     for r in (1.0, 6.0):
         depth = wp.array(limit, dtype=int, device="cpu")
-        args = [wp.array(samples, dtype=wp.vec3, device="cpu"), 2, wp.array(P, dtype=wp.vec3, device="cpu"),
-                wp.array(limit, dtype=int, device="cpu"), r * r, depth]
-        wp.launch(sample_depth, dim=(len(P), 2), inputs=args, device="cpu", block_dim=1)
+        for j, smp in enumerate(stretches):
+            args = [wp.array(smp, dtype=wp.vec3, device="cpu"), j, wp.array(P, dtype=wp.vec3, device="cpu"),
+                    wp.array(group, dtype=int, device="cpu"), depth, r * r]
+            wp.launch(sample_depth, dim=(len(P), 2), inputs=args, device="cpu", block_dim=1)
         out[r] = depth.numpy().tolist()
-    assert out[1.0] == [2, 1, 3, 3]  # within 1 m: node 0 in stretch 2 (target 1 stops at its limit 1)
-    assert out[6.0] == [1, 1, 1, 3]  # within 6 m: node 1 in stretch 1
+    # within 1 m: node 0 in stretch 2 (target 1 stops at its limit 1); group 1's world in stretch 0
+    assert out[1.0] == [2, 1, 3, 3, 0]
+    assert out[6.0] == [1, 1, 1, 3, 0]  # within 6 m: node 1 in stretch 1
 
 
 def test_fused_launches_sample_as_the_launch_per_sample(cpu_blocks, monkeypatch):
@@ -323,8 +374,10 @@ def test_fused_launches_sample_as_the_launch_per_sample(cpu_blocks, monkeypatch)
     assert len(p1.cp_steps) == 22 and p1.cp_steps[-1] == 5000 and len(t1.steps) > 1
     for f in ("cp_x", "cp_v", "cp_xc", "cp_lo", "cp_hi", "cp_zc", "mu_rec"):
         np.testing.assert_array_equal(getattr(p1, f), getattr(p0, f), err_msg=f)
-    for f in ("x", "v", "xc", "lo", "hi", "zc_min", "zt_min", "mu_rec"):
+    for f in ("lo", "hi", "zc_min", "zt_min", "mu_rec", "usable"):
         np.testing.assert_array_equal(getattr(t1, f), getattr(t0, f), err_msg=f)
-    assert t1.samples.shape == t0.samples.shape and t1.per_stretch == t0.per_stretch == 6
-    np.testing.assert_array_equal(t1.samples.numpy(), t0.samples.numpy())
-    assert np.isfinite(t1.samples.numpy()).all()
+    assert len(t1.states) == len(t0.states) == len(t1.samples) == len(t0.samples) == len(t1.steps)
+    assert t1.per_stretch == t0.per_stretch == 6
+    for a, b in zip(t1.states + t1.samples, t0.states + t0.samples, strict=True):
+        np.testing.assert_array_equal(a.numpy(), b.numpy())
+        assert np.isfinite(a.numpy()).all()

@@ -139,7 +139,8 @@ class Simulator:
     def shared_trunk(self, controls, record_mu: bool = False, record_rate: float = 10.0,
                      snapshot_times=()) -> _prefix.Trunk | None:
         """The shared trajectory past thrust-on of worlds with ``controls`` ((9,) psi_1..F_T in the
-        table's units), as runs of worlds that all have these controls use it (:mod:`warpnet.prefix`);
+        table's units), as runs of worlds that all have these controls use it (:mod:`warpnet.prefix`;
+        a run whose worlds share several sets of controls steps one trunk per set, together);
         computed on first use and kept; None where there is none."""
         controls = CONTROL_SPACE.validate(np.atleast_2d(controls), what="controls")[0]
         rec_every, snap_steps = self._recording(record_mu, record_rate, snapshot_times)
@@ -156,8 +157,10 @@ class Simulator:
                      lambda: _prefix.compute(self, rec_every, snap_steps))
 
     def _trunk(self, prefix, rec_every: int, snap_steps: np.ndarray, controls: np.ndarray):
-        """(the trunk of ``controls`` or None, seconds this call spent computing it)."""
-        key = (rec_every, tuple(snap_steps.tolist()), tuple(np.asarray(controls, float).tolist()))
+        """(the trunks of ``controls`` ((G, 9): one group each) or None, seconds this call spent
+        computing them)."""
+        controls = np.atleast_2d(np.asarray(controls, float))
+        key = (rec_every, tuple(snap_steps.tolist()), tuple(map(tuple, controls.tolist())))
         return _kept(self._trunks, key,
                      lambda: _prefix.compute_trunk(self, prefix, rec_every, snap_steps, controls))
 
@@ -390,17 +393,24 @@ class Simulator:
         # those its target leaves alone until then, a stretch of the prefix before it for the others,
         # or, past it, a stretch of the trunk of worlds with the same controls
         join = np.zeros(n, dtype=np.int64)
+        group = np.full(n, -1, dtype=np.int64)  # the trunk group of each world (-1: none)
         trunk, shared_world = None, prefix.steps if prefix is not None and prefix_s else 0
         if prefix is not None:
             join = prefix.join_steps(scen)
-            on = join == prefix.steps
-            ctrl = scen[:, 9:18]
-            if self.cfg.integrator.shared_trunk and n > 1 and (ctrl == ctrl[0]).all() and on.any():
-                trunk, trunk_s = self._trunk(prefix, rec_every, snap_steps, ctrl[0])
-                prefix_s += trunk_s
+            on = np.flatnonzero(join == prefix.steps)
+            if self.cfg.integrator.shared_trunk and len(on) > 1:
+                # one trunk per set of controls that two or more of the worlds at thrust-on share
+                ctrl, inv, counts = np.unique(scen[on, 9:18], axis=0, return_inverse=True, return_counts=True)
+                shared = counts >= 2
+                if shared.any():
+                    trunk, trunk_s = self._trunk(prefix, rec_every, snap_steps, ctrl[shared])
+                    prefix_s += trunk_s
                 if trunk is not None:
                     shared_world += trunk.world_steps if trunk_s else 0
-                    join[on] += K * trunk.depth(SPACE.to_si(scen[on])[:, 0:3])
+                    gid = np.where(shared, np.cumsum(shared) - 1, -1)[inv.reshape(-1)]
+                    rows = on[gid >= 0]
+                    group[rows] = gid[gid >= 0]
+                    join[rows] += K * trunk.depth(SPACE.to_si(scen[rows])[:, 0:3], group[rows])
         if self.device == "cpu" and self.kernel != "fused":
             nthreads = self.cfg.integrator.cpu_threads or os.cpu_count() or 1
         else:  # one GPU stream; Warp's CPU tile arena (fused kernel) is not safe across threads
@@ -424,7 +434,7 @@ class Simulator:
             t0 = time.perf_counter()
             lo, hi = bounds[k], bounds[k + 1]
             order = np.argsort(join[lo:hi], kind="stable")  # rows by the step at which they join
-            js = join[lo:hi][order]
+            js, gs = join[lo:hi][order], group[lo:hi][order]
             b = Batch(self, scen[lo:hi][order], rec_every, snap_steps)
             if js[-1] > 0:  # some worlds start from the shared trajectory
                 if js[0] > 0:
@@ -443,7 +453,8 @@ class Simulator:
                     if G <= prefix.steps:
                         prefix.admit(b, b.active, b.active + c, G)
                     else:
-                        trunk.admit(b, b.active, b.active + c, (G - prefix.steps) // K)
+                        trunk.admit(b, b.active, b.active + c, (G - prefix.steps) // K,
+                                    gs[b.active:b.active + c])
                 n_adv = K if b.active == b.n else min(K, int(js[b.active]) - b.steps)
                 b.advance(n_adv)
                 if bar is not None:

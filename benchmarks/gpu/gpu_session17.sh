@@ -8,20 +8,27 @@
 #      the packed-net rate: $OUT/../g17b.tgz
 #   c: the closing launch's warp stall reasons, the study with fast math, the PPO batch, the launch
 #      parts: $OUT/../g17c.tgz
-#   v: the tree (v9.8: 32-byte tile rows) against .devs17: parity, whole captures and the 2,500-run
-#      study in rotation, the packed-net rate of both, the 20,000-run study: $OUT/../g17v.tgz
+#   v: the tree (v9.8: 32-byte tile rows; a trunk per set of shared controls, stepped together)
+#      against .devs17: parity (with the new trunk-groups case), the launch parts, the 2,500-run study
+#      in rotation, the 20,000-run study (its A and AB_i rows share controls) with both trees, the
+#      packed-net rate of both: $OUT/../g17v.tgz
 . "$(dirname "$0")/gpu_common.sh" 17
 PART=${1:-v}
 study_in() {  # study_in NAME TREE: the 2,500-run study with the tree's code
   (cd "$2" && PYTHONPATH=/tmp/site:$PWD timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_$1.json" 2>&1 \
     | q | grep "_s\["; rm -rf "$OUT"/saltelli_fixed_M500) ; }
+parts_in() {  # parts_in NAME TREE: launch_parts (one fused launch of 2,500 worlds, timed apart) with the tree's code
+  (cd "$2" && PYTHONPATH=/tmp/site:$PWD timeout 120 $B -k launch_parts --repeats 3 \
+    --out "$OUT/launch_parts_$1.json" 2>&1 | q | grep "fused_ms\|prefix_s\|trunk_s") ; }
 steps_in() {  # steps_in NAME TREE: the packed-net rate with the tree's code
   (cd "$2" && PYTHONPATH=/tmp/site:$PWD BENCH_SIZES=10000 timeout 120 $B -k steps_reference \
     --out "$OUT/steps_$1.json" 2>&1 | q | grep knot) ; }
 case "$PART" in
   v) parity; archive g17v
-     rollout head1; rollout base1 .devs17; rollout head2; rollout base2 .devs17; archive g17v
+     parts_in head1 .; parts_in base1 .devs17; parts_in head2 .; parts_in base2 .devs17; archive g17v
      study_in head1 .; study_in base1 .devs17; study_in head2 .; study_in base2 .devs17; archive g17v
-     steps_in head .; steps_in base .devs17; archive g17v
-     study_all head; archive g17v ;;
+     study_all head; archive g17v
+     (cd .devs17 && PYTHONPATH=/tmp/site:$PWD timeout 300 $B -k saltelli_all --out "$OUT/saltelli_all_base.json" 2>&1 \
+       | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000); archive g17v
+     steps_in head .; steps_in base .devs17; archive g17v ;;
 esac
