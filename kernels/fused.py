@@ -67,11 +67,7 @@ from .types import (
     WorldData,
 )
 
-vec6 = wp.types.vector(length=6, dtype=float)  # a pose row of ``Attitude``
-# a row of the state and force tiles: (x, v) or a node's two lane forces, padded to 32 bytes so that a
-# row is two 128-bit shared-memory accesses, free of bank conflicts (24-byte rows took three, and
-# lanes l and l + 16 of a warp met in one bank)
-vec8 = wp.types.vector(length=8, dtype=float)
+vec6 = wp.types.vector(length=6, dtype=float)
 
 BAD_EVERY = 8  # steps between two reads of a world's divergence flag
 # nodes per thread when integrator.nodes_per_thread is 0 (1: the fastest on an H100, benchmarks/NOTES.md)
@@ -82,12 +78,12 @@ PHASE_LANE = N_ANCHORS + 1  # the world lane that publishes the step's phase
 
 
 @wp.func
-def _x(p: vec8):
+def _x(p: vec6):
     return wp.vec3(p[0], p[1], p[2])
 
 
 @wp.func
-def _v(p: vec8):
+def _v(p: vec6):
     return wp.vec3(p[3], p[4], p[5])
 
 
@@ -105,10 +101,9 @@ class Attitude:
 
 @wp.struct
 class Samples:
-    """Where a launch of the shared worlds (``warpnet.prefix``) leaves their sampled states: row
-    row0 + ceil((n - start) / every) of ``x`` (rows, worlds, nodes) holds the positions at step n for
-    n = start (mod every) and n = end, start <= n <= end (a stretch's samples, ``sample_every`` of
-    ``fused_kernel``)."""
+    """Where a launch of the shared world (``warpnet.prefix``) leaves its sampled states: row
+    row0 + ceil((n - start) / every) of ``x`` holds the positions at step n for n = start (mod every) and
+    n = end, start <= n <= end (a stretch's samples, ``sample_every`` of ``fused_kernel``)."""
 
     x: wp.array3d(dtype=wp.vec3)
     row0: int
@@ -169,7 +164,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False, sample_eve
     mat = wp.types.matrix(shape=(npt, 3), dtype=float)
     ivec = wp.types.vector(length=npt, dtype=int)
     fvec = wp.types.vector(length=npt, dtype=float)
-    vown = vec8  # a force-tile row: a node's two lane forces (the last two entries unused)
+    vown = wp.types.vector(length=6, dtype=float)  # a force-tile row: a node's two lane forces
     chunk = min(POSE_CHUNK, threads // 2)  # steps of pose per load: one row per thread
     prows = 2 * chunk  # pose tile rows
     teth_lane = TETHER_LANE
@@ -228,14 +223,14 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False, sample_eve
                 C[r] = s.xc[w, j]
                 slot[r] = m.anchor_slot[j]
                 dtm[r] = m.inv_mass[j] * m.dt
-        tile = wp.tile_zeros(shape=(2, rows), dtype=vec8, storage="shared")
+        tile = wp.tile_zeros(shape=(2, rows), dtype=vec6, storage="shared")
         ftile = wp.tile_zeros(shape=(frows,), dtype=vown, storage="shared")
         # the lanes of each node (model._lanes), read once per launch: the other ends of its own links
         # and the owners of its incoming links (itile), its own links' rest length, k, c (ltile). A
         # padding lane needs no test in the step: its own link joins the node to itself (zero length,
         # zero force) and its incoming force is read from the zero row
         itile = wp.tile_zeros(shape=(rows,), dtype=wp.vec4i, storage="shared")
-        ltile = wp.tile_zeros(shape=(rows,), dtype=vec8, storage="shared")
+        ltile = wp.tile_zeros(shape=(rows,), dtype=vec6, storage="shared")
         # the MUs' control vectors, and the target pose of the next POSE_CHUNK steps (rotation rows
         # 0-1; rotation row 2 + spin), loaded every POSE_CHUNK steps by the whole block
         utile = wp.tile_zeros(shape=(4,), dtype=wp.vec3, storage="shared")
@@ -250,9 +245,9 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False, sample_eve
                 if lanes[2 + s_] < 0:
                     lanes[2 + s_] = zero_row
             wp.tile_scatter_masked(itile, wp.min(j, rows - 1), lanes, j < n_nodes)
-            wp.tile_scatter_masked(ltile, wp.min(j, rows - 1), vec8(
+            wp.tile_scatter_masked(ltile, wp.min(j, rows - 1), vec6(
                 m.own_rest[jj, 0], m.own_k[jj, 0], m.own_c[jj, 0], m.own_rest[jj, 1], m.own_k[jj, 1],
-                m.own_c[jj, 1], 0.0, 0.0), j < n_nodes)
+                m.own_c[jj, 1]), j < n_nodes)
         wp.tile_scatter_masked(utile, wp.min(t, 3), wd.thrust[w, wp.min(t, 3)], t < 4)
         my_bad = int(0)  # noqa: UP018
         flagged = wd.bad[w]  # from earlier launches: read before the barriers below, so before any write
@@ -278,8 +273,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False, sample_eve
                     if (step - smp.start) % se == 0:
                         smp.x[smp.row0 + (step - smp.start) / se, w, j] = xr
             wp.tile_scatter_masked(tile, 0, wp.min(j, rows - 1),
-                                   vec8(xr[0], xr[1], xr[2], vr[0], vr[1], vr[2], 0.0, 0.0),
-                                   j < n_nodes and node)
+                                   vec6(xr[0], xr[1], xr[2], vr[0], vr[1], vr[2]), j < n_nodes and node)
         cur = int(0)  # noqa: UP018 (the tile buffer holding the current state)
         for k in range(n_steps):
             b = k % 2
@@ -351,7 +345,7 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False, sample_eve
                     l0 = link_force(_x(pj), _v(pj), _x(p0), _v(p0), lc[0], lc[1], lc[2])
                     p1 = wp.tile_extract(tile, b, ids[1])
                     l1 = link_force(_x(pj), _v(pj), _x(p1), _v(p1), lc[3], lc[4], lc[5])
-                    fo = vown(l0[0], l0[1], l0[2], l1[0], l1[1], l1[2], 0.0, 0.0)
+                    fo = vown(l0[0], l0[1], l0[2], l1[0], l1[1], l1[2])
                 row = j
                 if not node:
                     row = rows + lane
@@ -382,10 +376,10 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False, sample_eve
                     if j >= m.n_knots:
                         f = f + thrust_force(phase, wp.tile_extract(utile, j - m.n_knots))
                     if near_target(m, xj, center):
-                        ra = wp.tile_extract(ptile, 2 * kp)
-                        rb = wp.tile_extract(ptile, 2 * kp + 1)
-                        rot_n = wp.mat33(ra[0], ra[1], ra[2], ra[3], ra[4], ra[5], rb[0], rb[1], rb[2])
-                        f = f + contact_term(m, j, xj, vj, center, rot_n, wp.vec3(rb[3], rb[4], rb[5]))
+                        pa = wp.tile_extract(ptile, 2 * kp)
+                        pb = wp.tile_extract(ptile, 2 * kp + 1)
+                        rot_n = wp.mat33(pa[0], pa[1], pa[2], pa[3], pa[4], pa[5], pb[0], pb[1], pb[2])
+                        f = f + contact_term(m, j, xj, vj, center, rot_n, wp.vec3(pb[3], pb[4], pb[5]))
                     # the lanes in the reference kernels' slot order (own lanes, then incoming lanes):
                     # an incoming link's force is the negated force its owner evaluated, bit for bit
                     # the force evaluated from j's side; a padding lane adds a zero force (the sum is
@@ -424,9 +418,8 @@ def fused_kernel(n_nodes: int, npt: int = 1, fast_math: bool = False, sample_eve
                             smp.x[smp.row0 + (s1 + se - 1) / se, w, j] = XN[r]
             for r in range(npt):
                 j = t + r * tn
-                wp.tile_scatter_masked(tile, 1 - b, wp.min(j, rows - 1), vec8(
-                    XN[r][0], XN[r][1], XN[r][2], VN[r][0], VN[r][1], VN[r][2], 0.0, 0.0),
-                    j < n_nodes and node)
+                wp.tile_scatter_masked(tile, 1 - b, wp.min(j, rows - 1), vec6(
+                    XN[r][0], XN[r][1], XN[r][2], VN[r][0], VN[r][1], VN[r][2]), j < n_nodes and node)
             cur = 1 - b
             step = step + 1
         # write back: a DONE world's tile holds its final state, so it ends FROZEN

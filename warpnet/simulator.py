@@ -75,7 +75,7 @@ class Simulator:
         self.progress = progress
         self._model_data: dict = {}
         self._prefixes: dict = {}  # (rec_every, snapshot steps) -> SharedPrefix | None
-        self._trunks: dict = {}  # (rec_every, snapshot steps, controls) -> Trunk | None
+        self._trunks: dict = {}  # the last (rec_every, snapshot steps, controls) -> Trunk | None
 
     # ------------------------------------------------------------------ public API
     def run(
@@ -161,6 +161,8 @@ class Simulator:
         computing them)."""
         controls = np.atleast_2d(np.asarray(controls, float))
         key = (rec_every, tuple(snap_steps.tolist()), tuple(map(tuple, controls.tolist())))
+        if key not in self._trunks:  # only the last one is kept (many groups' trunks hold gigabytes)
+            self._trunks.clear()
         return _kept(self._trunks, key,
                      lambda: _prefix.compute_trunk(self, prefix, rec_every, snap_steps, controls))
 
@@ -416,7 +418,11 @@ class Simulator:
         else:  # one GPU stream; Warp's CPU tile arena (fused kernel) is not safe across threads
             nthreads = 1
         nlanes = max(1, min(nthreads, n))
-        bounds = np.linspace(0, n, nlanes + 1).astype(int)
+        # each lane (CPU threads) its share of the rows in the order in which they join, dealt in turn,
+        # so that the rows a shared trajectory spares are spread over the lanes; a lane's rows are
+        # ordered by the step at which they join
+        by_join = np.argsort(join, kind="stable")
+        lane_rows = [by_join[k::nlanes] for k in range(nlanes)]
         max_steps = self._max_steps()
         bar = None
         if show:
@@ -432,10 +438,9 @@ class Simulator:
 
         def lane(k):
             t0 = time.perf_counter()
-            lo, hi = bounds[k], bounds[k + 1]
-            order = np.argsort(join[lo:hi], kind="stable")  # rows by the step at which they join
-            js, gs = join[lo:hi][order], group[lo:hi][order]
-            b = Batch(self, scen[lo:hi][order], rec_every, snap_steps)
+            rows = lane_rows[k]
+            js, gs = join[rows], group[rows]
+            b = Batch(self, scen[rows], rec_every, snap_steps)
             if js[-1] > 0:  # some worlds start from the shared trajectory
                 if js[0] > 0:
                     prefix.seat(b, int(js[0]))
@@ -476,7 +481,7 @@ class Simulator:
             if bar is not None:
                 with bar_lock:
                     bar.update(max(0, max_steps - b.steps))
-            r = b.results(keep_final, scorer).take(np.argsort(order))
+            r = b.results(keep_final, scorer)
             with bar_lock:
                 timing["step_s"] = max(timing["step_s"], t1 - t0)
                 timing["score_s"] = max(timing["score_s"], time.perf_counter() - t1)
@@ -494,7 +499,7 @@ class Simulator:
                 scorer.close()
         if bar is not None:
             bar.close()
-        res = Results.concatenate(parts)
+        res = Results.concatenate(parts).take(np.argsort(np.concatenate(lane_rows)))
         timing["step_s"] += prefix_s
         res.meta.update(timing)
         on_step = prefix.steps if prefix is not None else 0

@@ -8,6 +8,10 @@
 #      the packed-net rate: $OUT/../g17b.tgz
 #   c: the closing launch's warp stall reasons, the study with fast math, the PPO batch, the launch
 #      parts: $OUT/../g17c.tgz
+#   (part v ran commit c344ee5: v9.8 and the trunk groups; then, v9.8 reverted in the tree, the
+#   calls now in parts w and x: $OUT/../g17w.tgz, g17x.tgz)
+#   w: the 20,000-run and 2,500-run studies with the tree (v9.7, trunk groups)
+#   x: the 20,000-run study with .devs17, then with the tree
 #   v: the tree (v9.8: 32-byte tile rows; a trunk per set of shared controls, stepped together)
 #      against .devs17: parity (with the new trunk-groups case), the launch parts, the 2,500-run study
 #      in rotation, the 20,000-run study (its A and AB_i rows share controls) with both trees, the
@@ -31,4 +35,9 @@ case "$PART" in
      (cd .devs17 && PYTHONPATH=/tmp/site:$PWD timeout 300 $B -k saltelli_all --out "$OUT/saltelli_all_base.json" 2>&1 \
        | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000); archive g17v
      steps_in head .; steps_in base .devs17; archive g17v ;;
+  w) study_all groups; archive g17w; study groups; archive g17w ;;
+  x) (cd .devs17 && PYTHONPATH=/tmp/site:$PWD timeout 60 $B -k saltelli_all --out "$OUT/saltelli_all_base2.json" 2>&1 \
+       | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000); archive g17x
+     timeout 55 $B -k saltelli_all --out "$OUT/saltelli_all_groups2.json" 2>&1 | q | grep "_s\["
+     rm -rf "$OUT"/saltelli_all_M1000; archive g17x ;;
 esac
