@@ -327,9 +327,10 @@ class IntegratorConfig:
     state, where its target provably cannot act before t_on (no contact, t_open not crossed:
     ``Simulator.run``); the other worlds run from t = 0. Results are bit-identical either way."""
     shared_trunk: bool = True
-    """With ``shared_prefix``, in a run whose worlds all have the same controls (Fixed-Control
-    studies), go on with the shared trajectory past t_on: each world joins the batch at the first
-    launch after which its target could act (warpnet.prefix). Results are bit-identical either way."""
+    """With ``shared_prefix``, go on with a shared trajectory past t_on for every set of controls that
+    two or more worlds of a run share (one in Fixed-Control studies; one per row of B in an all-input
+    Saltelli design): each world joins the batch at the first launch after which its target could act
+    on its set's trajectory (warpnet.prefix). Results are bit-identical either way."""
     fast_math: bool = False
     """Fused kernel on CUDA: approximate float32 square roots and divisions (``--use_fast_math``:
     about 2 ulp, denormals flushed to zero) instead of IEEE-rounded ones, whose slow-path branches
