@@ -425,12 +425,6 @@ class _Shared:
                                    ("bad", "status", "phase", "open_step", "close_step"))
         return (bad == 0) & (status & _types.STATUS_DIVERGED == 0) & (ph == phase) & (op < 0) & (cl < 0)
 
-    def state(self):
-        """World 0's positions, velocities and compensations."""
-        x, v = self.b.state()
-        return x[0], v[0], self.b.a.xc.numpy()[0].copy()
-
-
 def compute(sim, rec_every: int, snap_steps: np.ndarray) -> SharedPrefix | None:
     """Step the prefix world of ``sim`` to thrust-on; None where there is no prefix to share (thrust
     from t = 0) or the prefix world diverged."""
@@ -497,7 +491,6 @@ def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndar
     usable = np.zeros(G, np.int64)
     stepped = np.zeros(G, np.int64)  # stretches each world was stepped
     steps, states, samples, bounds = [], [], [], []
-    frozen = np.full(G, _types.PHASE_FROZEN, np.int32)
     while sh.b.steps + K <= last and live.any():
         j = len(steps)
         sh.keep = None
@@ -518,7 +511,7 @@ def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndar
         usable[live] = j + 1
         if stop.any():  # not stepped on
             ph = sh.b.wd.phase.numpy().copy()
-            ph[stop] = frozen[stop]
+            ph[stop] = _types.PHASE_FROZEN
             sh.b.wd.phase.assign(ph)
         steps.append(sh.b.steps)
         st = wp.empty((3 * G, nm.n_nodes), dtype=wp.vec3, device=dev)
