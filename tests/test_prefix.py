@@ -191,7 +191,8 @@ def _groups():
 def test_trunk_groups_run_is_the_run_from_t0_bit_for_bit(cpu_blocks, monkeypatch):
     # each set of controls that several worlds share gets its own trunk, stepped together; the world
     # whose controls are its own starts at thrust-on; the same run bit for bit as from t = 0, also when
-    # only the first stretch keeps its samples (contact tested against the box beyond)
+    # only the first stretch keeps its samples (contact tested against the box beyond) and when only
+    # three stretches' states may be kept
     import warpnet.prefix
 
     cfg = warpnet.small().replace(mission={"t_on": 4.0, "close_timeout": 1.5, "capture_duration": 0.3,
@@ -217,6 +218,13 @@ def test_trunk_groups_run_is_the_run_from_t0_bit_for_bit(cpu_blocks, monkeypatch
     box = c._trunks[next(iter(c._trunks))]
     assert len(box.samples) == 1 and len(box.steps) == len(trunk.steps)
     assert (box.depth(scen[:6, 0:3], grp) <= depth).all()
+    _assert_identical(res, b)
+    # the states of three stretches at most: the trunks stop there, the worlds join by then
+    monkeypatch.setattr(warpnet.prefix, "STATE_BYTES", 3 * 3 * 2 * sim.model.n_nodes * 12)
+    c = warpnet.Simulator(cfg, device="cpu")
+    res = c.run(scen, keep_final=True, record_mu=True)
+    short = c._trunks[next(iter(c._trunks))]
+    assert len(short.steps) == 3 and (short.depth(scen[:6, 0:3], grp) == np.minimum(depth, 3)).all()
     _assert_identical(res, b)
 
 

@@ -65,6 +65,9 @@ SAMPLE_KEEP = True  # where bounds are sampled, the trunk keeps its samples (nod
 # bytes of kept samples at most: the stretches beyond are tested against the box (a trunk of G shared
 # worlds keeps 21 x G x n_nodes x 12 bytes per stretch: 134 kB per world on the reference net)
 SAMPLE_BYTES = 2 << 30
+# bytes of the trunk's states at its stretch ends at most (3 x G x n_nodes x 12 bytes per stretch: 19 kB
+# per world on the reference net); a trunk stops where the next stretch's would not fit
+STATE_BYTES = 4 << 30
 KERNEL_SAMPLES = True  # with the fused kernel its launches write the samples (else a launch per sample)
 MARGIN = 1.0e-3  # m: kept clear of the bounding sphere and the planes beyond the float32 rounding
 FAR = -1.0e6  # m: the shared world's target height (its planes are never crossed)
@@ -470,8 +473,9 @@ def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndar
                   controls: np.ndarray) -> Trunk | None:
     """Step the trunks of ``controls`` ((G, 9), or one (9,) row, in the table's units) on from the
     prefix, one shared world per row, together, one launch of the batch (``steps_per_launch``) at a
-    time, until the close timeout or until no target of the parameter space could still leave a world
-    alone (it is then frozen); None where no stretch of any world is usable."""
+    time, until the close timeout, until no target of the parameter space could still leave a world
+    alone (it is then frozen) or until the states kept would exceed ``STATE_BYTES``; None where no
+    stretch of any world is usable."""
     cfg, nm, dev = sim.cfg, sim.model, sim.device
     K = cfg.integrator.steps_per_launch
     last = nm.steps(cfg.mission.t_on) + nm.steps(cfg.mission.close_timeout)  # the timeout step
@@ -491,7 +495,8 @@ def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndar
     usable = np.zeros(G, np.int64)
     stepped = np.zeros(G, np.int64)  # stretches each world was stepped
     steps, states, samples, bounds = [], [], [], []
-    while sh.b.steps + K <= last and live.any():
+    state_bytes = 3 * G * nm.n_nodes * 12
+    while sh.b.steps + K <= last and live.any() and (len(steps) + 1) * state_bytes <= STATE_BYTES:
         j = len(steps)
         sh.keep = None
         if keep and (j + 1) * stretch_bytes <= SAMPLE_BYTES:
