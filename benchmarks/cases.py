@@ -413,6 +413,32 @@ def shared_world(rec, device, repeats, quick):
             rec.add(f"trunk_s[{tag}]", t2 - t1, "s", repeat=rep, **cfg)
 
 
+@benchmark("trunk_groups")
+def trunk_groups(rec, device, repeats, quick):
+    """An 18-input Saltelli design (M = 4, 80 rows; on a GPU M = 100, 2,000 rows) with and without the
+    shared trunks (``integrator.shared_trunk``: one per set of controls that several rows share, here
+    B's row with the C_i of the nine target inputs), alternately, on the small net (the reference net
+    on a GPU unless ``quick``); checks the CQI are the same. Compile time excluded (``warmup``)."""
+    import uq
+
+    small = device == "cpu" or quick
+    preset = "small" if small else "reference"
+    X = uq.SaltelliDesign(None, M=4 if device == "cpu" else 100, seed=3).X
+    cfg = {"device": device, "preset": preset, "rows": len(X)}
+    cqi = {}
+    for rep in range(max(2, repeats)):
+        for on in (True, False):
+            sim = _sim(device, preset, shared_trunk=on)
+            sim.warmup()
+            t0 = time.perf_counter()
+            r = sim.run(X)
+            tag = "trunks" if on else "no_trunk"
+            rec.add(f"wall_s[{tag}]", time.perf_counter() - t0, "s", repeat=rep, prefix_s=r.meta["prefix_s"],
+                    trunk_worlds=r.meta["trunk_worlds"], trunk_steps=r.meta["trunk_steps"], **cfg)
+            cqi.setdefault(tag, np.nan_to_num(r.cqi))
+    rec.add("cqi_identical", bool(np.array_equal(cqi["trunks"], cqi["no_trunk"])), "", **cfg)
+
+
 @benchmark("plot_workers", devices=("cpu",))
 def plot_workers(rec, device, repeats, quick):
     """A Sobol study's four plots (3 inputs, 3 outputs, 2,500 rows of synthetic outputs): the Sobol

@@ -53,6 +53,17 @@ def summarize(chunks, n_knots: int) -> dict[str, tuple[int, float, float]]:
     return out
 
 
+def partial(chunks) -> tuple[float, float]:
+    """(wall s, wall s at the full batch's rate) of the chunks with fewer live worlds than the batch:
+    what a run loses to a part-empty card at its end. The full batch's rate per world-step is that of
+    the chunks where 90 % of a full batch is closing (the phase the last worlds are in)."""
+    c = _rows(chunks)
+    full = c[:, 1] == c[0, 1]
+    ref = full & (c[:, 4] >= 0.9 * c[:, 1])
+    per = float(c[ref, 5].sum() / c[ref, 6].sum())
+    return float(c[~full, 5].sum()), float(c[~full, 6].sum()) * per
+
+
 def plot(chunks, dt: float, n_knots: int, label: str, path: str) -> str:
     """Stepping rate against simulated time, coloured by the phase most live worlds are in, and the
     number of live worlds."""
@@ -101,6 +112,9 @@ def main(argv=None) -> int:
         total += wall
         print(f"{key:8s} {n:4d} chunks {wall:6.2f} s {rate:.2e} knot-steps/s")
     print(f"stepping {total:.2f} s (the first chunk left out)")
+    wall, ideal = partial(chunks)
+    print(f"chunks with fewer live worlds than the batch: {wall:.2f} s, {ideal:.2f} s at the full "
+          "batch's rate")
     if a.plot:
         print("plot", plot(chunks, a.dt, a.n_knots, a.label or "GPU", a.plot))
     return 0

@@ -101,9 +101,10 @@ class Attitude:
 
 @wp.struct
 class Samples:
-    """Where a launch of the shared world (``warpnet.prefix``) leaves its sampled states: row
-    row0 + ceil((n - start) / every) of ``x`` holds the positions at step n for n = start (mod every) and
-    n = end, start <= n <= end (a stretch's samples, ``sample_every`` of ``fused_kernel``)."""
+    """Where a launch of the shared worlds (``warpnet.prefix``) leaves their sampled states: row
+    row0 + ceil((n - start) / every) of ``x`` (rows, worlds, nodes) holds world w's positions at step n
+    for n = start (mod every) and n = end, start <= n <= end (a stretch's samples, ``sample_every`` of
+    ``fused_kernel``)."""
 
     x: wp.array3d(dtype=wp.vec3)
     row0: int

@@ -285,9 +285,6 @@ def _clear(P, lo, hi, zc_min, zt_min, bound_radius, contact_on, open_offset, clo
     is not tested in the first ``skip`` stretches (their sampled nodes are, ``Trunk.depth``)."""
     P = np.asarray(P, dtype=np.float64)
     z = P[:, 2:3]
-    if lo.ndim == 2:
-        lo, hi, zc_min = lo[None], hi[None], zc_min[None]
-        zt_min = None if zt_min is None else zt_min[None]
     clear = zc_min > z + open_offset + MARGIN
     if zt_min is not None:
         clear &= zt_min > z - close_offset + MARGIN
