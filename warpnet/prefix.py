@@ -265,12 +265,14 @@ class Trunk:
         for k, arr in enumerate((batch.a.x, batch.a.v, batch.a.xc)):
             wp.launch(_kprefix.gather_rows, dim=(hi - lo, src.shape[1]), inputs=[src, k * ng, idx, arr, lo],
                       device=dev, block_dim=_types.world_block(dev))
-        rec, snap = _before(self.mu_rec, self.rec_every, self.snap, self.snap_steps, G, axis=1)
+        # the rows' groups only (a copy of hi - lo rows, not of all G groups' recordings)
+        rec, snap = _before(None if self.mu_rec is None else self.mu_rec[g], self.rec_every,
+                            None if self.snap is None else self.snap[g], self.snap_steps, G, axis=1)
         wd = batch.wd
         if rec is not None:
-            wd.mu_rec[lo:hi].assign(np.ascontiguousarray(rec[g]))
+            wd.mu_rec[lo:hi].assign(rec)
         if snap is not None:
-            wd.snap[lo:hi].assign(np.ascontiguousarray(snap[g]))
+            wd.snap[lo:hi].assign(snap)
         wd.step[lo:hi].fill_(G)
         wd.phase[lo:hi].fill_(_types.PHASE_THRUST)
         batch.active = hi
@@ -312,10 +314,10 @@ def _before(mu_rec, rec_every: int, snap, snap_steps, step: int, axis: int = 0):
     rec = out_snap = None
     lead = (slice(None),) * axis
     if mu_rec is not None:
-        rec = mu_rec.copy()
+        rec = np.array(mu_rec, order="C")  # a contiguous copy
         rec[lead + (np.arange(rec.shape[axis]) * rec_every >= step,)] = np.nan
     if snap is not None:
-        out_snap = snap.copy()
+        out_snap = np.array(snap, order="C")
         out_snap[lead + (np.asarray(snap_steps) >= step,)] = np.nan
     return rec, out_snap
 
