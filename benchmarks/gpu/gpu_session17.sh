@@ -18,15 +18,6 @@
 #      packed-net rate of both: $OUT/../g17v.tgz
 . "$(dirname "$0")/gpu_common.sh" 17
 PART=${1:-v}
-study_in() {  # study_in NAME TREE: the 2,500-run study with the tree's code
-  (cd "$2" && PYTHONPATH=/tmp/site:$PWD timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_$1.json" 2>&1 \
-    | q | grep "_s\["; rm -rf "$OUT"/saltelli_fixed_M500) ; }
-parts_in() {  # parts_in NAME TREE: launch_parts (one fused launch of 2,500 worlds, timed apart) with the tree's code
-  (cd "$2" && PYTHONPATH=/tmp/site:$PWD timeout 120 $B -k launch_parts --repeats 3 \
-    --out "$OUT/launch_parts_$1.json" 2>&1 | q | grep "fused_ms\|prefix_s\|trunk_s") ; }
-steps_in() {  # steps_in NAME TREE: the packed-net rate with the tree's code
-  (cd "$2" && PYTHONPATH=/tmp/site:$PWD BENCH_SIZES=10000 timeout 120 $B -k steps_reference \
-    --out "$OUT/steps_$1.json" 2>&1 | q | grep knot) ; }
 case "$PART" in
   v) parity; archive g17v
      parts_in head1 .; parts_in base1 .devs17; parts_in head2 .; parts_in base2 .devs17; archive g17v

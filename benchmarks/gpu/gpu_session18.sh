@@ -11,15 +11,6 @@
 #      (run after part a on the same machine; variants A and B had lost, so neither was run here)
 . "$(dirname "$0")/gpu_common.sh" 18
 PART=${1:-a}
-study_in() {  # study_in NAME TREE: the 2,500-run study with the tree's code
-  (cd "$2" && PYTHONPATH=/tmp/site:$PWD timeout 100 $B -k saltelli_fixed --out "$OUT/saltelli_fixed_$1.json" 2>&1 \
-    | q | grep "_s\["; rm -rf "$OUT"/saltelli_fixed_M500) ; }
-parts_in() {  # parts_in NAME TREE: launch_parts (one fused launch of 2,500 worlds, timed apart) with the tree's code
-  (cd "$2" && PYTHONPATH=/tmp/site:$PWD timeout 120 $B -k launch_parts --repeats 3 \
-    --out "$OUT/launch_parts_$1.json" 2>&1 | q | grep "fused_ms\|prefix_s\|trunk_s") ; }
-all_in() {  # all_in NAME TREE: the 20,000-run study with the tree's code
-  (cd "$2" && PYTHONPATH=/tmp/site:$PWD timeout 120 $B -k saltelli_all --out "$OUT/saltelli_all_$1.json" 2>&1 \
-    | q | grep "_s\["; rm -rf "$OUT"/saltelli_all_M1000) ; }
 case "$PART" in
   a) parity; archive g18a
      for i in 1 2; do parts_in B$i .; parts_in A$i .dev18a; parts_in base$i .devs18; done; archive g18a
