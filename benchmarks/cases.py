@@ -493,6 +493,17 @@ def plot_workers(rec, device, repeats, quick):
             note="a process importing uq.plots: normal exit against os._exit", **walls)
 
 
+def _worlds_differing(a, b) -> int:
+    """Worlds of two runs of the same scenarios that differ in any bit of their results, final state or
+    MU recordings (NaN equal to NaN)."""
+    same = np.ones(len(a.cqi), bool)
+    for f in ("t_open", "t_close", "locked_pairs", "status", "cqi", "steps", "final_positions",
+              "mu_positions"):
+        eq = np.isclose(getattr(a, f), getattr(b, f), rtol=0, atol=0, equal_nan=True)
+        same &= eq.reshape(len(same), -1).all(axis=1)
+    return int((~same).sum())
+
+
 @benchmark("kernel_parity", devices=("cuda",))
 def kernel_parity(rec, device, repeats, quick):
     """Fused against reference kernels on the same device and scenarios (results and final state)."""
@@ -523,12 +534,7 @@ def kernel_parity(rec, device, repeats, quick):
         # the shared prefix (on above, the default) against every world stepped from t = 0
         c = _sim(device, preset, kernel="fused", shared_prefix=False).run(
             t, controller=warpnet.FixedControl(), keep_final=True, record_mu=True)
-        same = np.ones(n, bool)
-        for f in ("t_open", "t_close", "locked_pairs", "status", "cqi", "steps", "final_positions",
-                  "mu_positions"):
-            eq = np.isclose(getattr(b, f), getattr(c, f), rtol=0, atol=0, equal_nan=True)
-            same &= eq.reshape(n, -1).all(axis=1)
-        rec.add(f"{preset}_prefix_worlds_differing", int((~same).sum()), "",
+        rec.add(f"{preset}_prefix_worlds_differing", _worlds_differing(b, c), "",
                 prefix_worlds=b.meta["prefix_worlds"], trunk_worlds=b.meta["trunk_worlds"],
                 note="fused, shared prefix and trunk against none: results, final state and MU recordings",
                 **cfg)
@@ -543,12 +549,7 @@ def kernel_parity(rec, device, repeats, quick):
         scen[own, 9:18] = lo_c + (hi_c - lo_c) * rng.random((int(own.sum()), 9))
         runs = [_sim(device, preset, kernel="fused", shared_prefix=sp).run(
             scen, keep_final=True, record_mu=True) for sp in (True, False)]
-        same = np.ones(n, bool)
-        for f in ("t_open", "t_close", "locked_pairs", "status", "cqi", "steps", "final_positions",
-                  "mu_positions"):
-            eq = np.isclose(getattr(runs[0], f), getattr(runs[1], f), rtol=0, atol=0, equal_nan=True)
-            same &= eq.reshape(n, -1).all(axis=1)
-        rec.add(f"{preset}_trunk_groups_worlds_differing", int((~same).sum()), "",
+        rec.add(f"{preset}_trunk_groups_worlds_differing", _worlds_differing(*runs), "",
                 prefix_worlds=runs[0].meta["prefix_worlds"], trunk_worlds=runs[0].meta["trunk_worlds"],
                 note="fused, three trunks of shared controls and worlds of their own, against no shared "
                      "trajectory: results, final state and MU recordings", **cfg)

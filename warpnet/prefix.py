@@ -314,10 +314,10 @@ def _before(mu_rec, rec_every: int, snap, snap_steps, step: int, axis: int = 0):
     rec = out_snap = None
     lead = (slice(None),) * axis
     if mu_rec is not None:
-        rec = np.array(mu_rec, order="C")  # a contiguous copy
+        rec = mu_rec.copy()
         rec[lead + (np.arange(rec.shape[axis]) * rec_every >= step,)] = np.nan
     if snap is not None:
-        out_snap = np.array(snap, order="C")
+        out_snap = snap.copy()
         out_snap[lead + (np.asarray(snap_steps) >= step,)] = np.nan
     return rec, out_snap
 
@@ -525,7 +525,7 @@ def compute_trunk(sim, prefix: SharedPrefix, rec_every: int, snap_steps: np.ndar
         if sh.keep is not None:
             samples.append(sh.keep)
         bounds.append((lo, hi, zc, zt))
-    J = int(usable.max()) if len(usable) else 0
+    J = int(usable.max())
     if J == 0:
         return None
     wd = sh.b.wd
